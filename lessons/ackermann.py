@@ -297,7 +297,7 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["meet_label"] = v.add_label(sc, "/ackermann/front_meet_label", "front lines meet")
     h["vel"] = v.add_arrows(sc, "/ackermann/velocities", 4, radius=0.025)
     h["slip"] = v.add_arrows(sc, "/ackermann/slip", 4, color=v.SLIP, radius=0.025)
-    h["trail"] = v.add_polyline(sc, "/ackermann/trail")
+    h["trail"] = v.add_trail(sc, "/ackermann/trail")
     h["plot"] = view.add_plot(
         "cot φ_o − cot φ_i against steering",
         "φ (°)",
@@ -410,7 +410,7 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     h["slip"].visible = scrub
 
     if history is not None and len(history) >= 1:
-        v.set_polyline(h["trail"], history.states[:, :2].copy(), max_points=1200)
+        h["trail"].update(history, history.states[:, :2])
 
     key = (p.wheelbase, p.track, p.ackermann)
     if h["plot_key"] != key:

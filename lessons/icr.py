@@ -56,6 +56,7 @@ advanced concepts*, NPTEL 2020, slides 12–13.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -146,12 +147,18 @@ def _track(p: Params) -> float:
 
 def _wheel_rates(p: Params) -> tuple[float, float, float, kin.TricycleSlip | None]:
     """(front, left, right) wheel rates [rad/s] and the slip result (tricycle only)."""
-    w = kin.tricycle_wheel_speeds(p.speed, p.steer, p.wheelbase, _track(p), RADII)
-    if not _is_tricycle(p):
+    return _rates(_is_tricycle(p), p.speed, p.steer, p.wheelbase, p.track, p.detune)
+
+
+@functools.lru_cache(maxsize=256)
+def _rates(
+    tri: bool, speed: float, steer: float, wheelbase: float, track: float, detune: float
+) -> tuple[float, float, float, kin.TricycleSlip | None]:
+    """The rates depend on the parameters only: computed once per parameter set, not per step."""
+    w = kin.tricycle_wheel_speeds(speed, steer, wheelbase, track if tri else 0.0, RADII)
+    if not tri:
         return w.rate_front, w.rate_left, w.rate_left, None
-    s = kin.tricycle_slip(
-        p.speed, p.steer, p.wheelbase, p.track, RADII, right_rate_detune=p.detune / 100.0
-    )
+    s = kin.tricycle_slip(speed, steer, wheelbase, track, RADII, right_rate_detune=detune / 100.0)
     return w.rate_front, w.rate_left, s.rate_commanded, s
 
 
@@ -212,12 +219,6 @@ def _body_points(p: Params) -> dict[str, tuple[float, float]]:
     return {"front": (p.wheelbase, 0.0), "left": (0.0, 0.0), "right": (0.0, 0.0)}
 
 
-def _to_world(state: np.ndarray, bx: float, by: float) -> np.ndarray:
-    x, y, psi = state[0], state[1], state[2]
-    c, s = math.cos(psi), math.sin(psi)
-    return np.array([x + c * bx - s * by, y + s * bx + c * by])
-
-
 def build(view: Any, p: Params) -> dict[str, Any]:
     sc = view.scene
     robot = sc.add_frame("/robot", show_axes=False)
@@ -228,55 +229,65 @@ def build(view: Any, p: Params) -> dict[str, Any]:
         k: v.add_wheel(sc, f"/robot/wheel_{k}", WHEEL_RADIUS, WHEEL_WIDTH)
         for k in ("front", "left", "right")
     }
-    h["axles"] = v.add_segments(sc, "/icr/axle_lines", 3, thickness=2.0)
-    h["circle"] = v.add_polyline(sc, "/icr/circle", color=v.ICR, thickness=1.5, z=0.005)
-    h["marker"] = v.add_marker(sc, "/icr/C", radius=0.09)
-    h["label"] = v.add_label(sc, "/icr/C_label", "C", (0.0, 0.0, 0.35))
-    h["vel"] = v.add_arrows(sc, "/icr/velocities", 3, radius=0.025)
-    h["construct"] = v.add_segments(sc, "/icr/construction", 1, color=v.GHOST, thickness=1.5)
-    h["slip"] = v.add_arrows(sc, "/icr/slip", 1, color=v.SLIP, radius=0.035)
-    h["c2"] = v.add_marker(sc, "/icr/C2", color=v.SLIP, radius=0.07)
-    h["c2_label"] = v.add_label(sc, "/icr/C2_label", "C′ (rear wheels)", (0.0, 0.0, 0.35))
-    h["c2_line"] = v.add_segments(sc, "/icr/C2_line", 1, color=v.SLIP, thickness=2.0)
-    h["trail"] = v.add_polyline(sc, "/icr/trail")
+    h["axles"] = v.add_segments(sc, "/robot/icr/axle_lines", 3, thickness=2.0)
+    h["circle"] = v.add_polyline(sc, "/robot/icr/circle", color=v.ICR, thickness=1.5, z=0.005)
+    h["marker"] = v.add_marker(sc, "/robot/icr/C", radius=0.09)
+    h["label"] = v.add_label(sc, "/robot/icr/C_label", "C", (0.0, 0.0, 0.35))
+    h["vel"] = v.add_arrows(sc, "/robot/icr/velocities", 3, radius=0.025)
+    h["construct"] = v.add_segments(sc, "/robot/icr/construction", 1, color=v.GHOST, thickness=1.5)
+    h["slip"] = v.add_arrows(sc, "/robot/icr/slip", 1, color=v.SLIP, radius=0.035)
+    h["c2"] = v.add_marker(sc, "/robot/icr/C2", color=v.SLIP, radius=0.07)
+    h["c2_label"] = v.add_label(sc, "/robot/icr/C2_label", "C′ (rear wheels)", (0.0, 0.0, 0.35))
+    h["c2_line"] = v.add_segments(sc, "/robot/icr/C2_line", 1, color=v.SLIP, thickness=2.0)
+    h["trail"] = v.add_trail(sc, "/icr/trail")
+    h["drawn_for"] = None  # the params the body-frame construction was drawn for
     return h
 
 
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
-    tri = _is_tricycle(p)
-    x, y, psi = float(state[0]), float(state[1]), float(state[2])
-    v.set_pose(h["robot"], x, y, psi)
+    """Per frame only the pose, the wheels' roll and the trail change: everything else is drawn
+    in the body frame (children of /robot), so it is redrawn only when a parameter changes."""
+    v.set_pose(h["robot"], float(state[0]), float(state[1]), float(state[2]))
     body = _body_points(p)
-    wl, wb = h["wheels"], p.wheelbase
+    wl = h["wheels"]
     wl["front"].set(*body["front"], p.steer, float(state[3]))
     wl["left"].set(*body["left"], 0.0, float(state[4]))
     wl["right"].set(*body["right"], 0.0, float(state[5]))
-    wl["right"].frame.visible = tri
+    if h["drawn_for"] != p:
+        h["drawn_for"] = p
+        _draw_construction(h, p, body)
+    if history is not None and len(history) >= 1:
+        h["trail"].update(history, history.states[:, :2])
+
+
+def _draw_construction(h: dict[str, Any], p: Params, pts: dict[str, tuple[float, float]]) -> None:
+    """Axle lines, C, the rear point's circle, velocity arrows and the slip construction, in
+    the body frame: origin at the rear-axle midpoint, x forward, y to the left."""
+    tri = _is_tricycle(p)
+    wb = p.wheelbase
+    h["wheels"]["right"].frame.visible = tri
     half = 0.5 * p.track if tri else 0.0
     v.set_segments(
         h["chassis"],
         np.array([[[0.0, 0.0], [wb, 0.0]], [[0.0, -half], [0.0, half]]]),
         z=WHEEL_RADIUS + 0.05,
     )
-
-    e = np.array([math.cos(psi), math.sin(psi)])
-    n = np.array([-math.sin(psi), math.cos(psi)])
-    ef = np.array([math.cos(psi + p.steer), math.sin(psi + p.steer)])
-    nf = np.array([-math.sin(psi + p.steer), math.cos(psi + p.steer)])
-    pts = {k: _to_world(state, *b) for k, b in body.items()}
-    icr = v.clamp_far(kin.bicycle_icr(x, y, psi, p.steer, p.wheelbase), FAR + math.hypot(x, y))
+    e = np.array([1.0, 0.0])
+    n = np.array([0.0, 1.0])
+    ef = np.array([math.cos(p.steer), math.sin(p.steer)])
+    nf = np.array([-math.sin(p.steer), math.cos(p.steer)])
+    pt = {k: np.array(b) for k, b in pts.items()}
+    icr = v.clamp_far(kin.bicycle_icr(0.0, 0.0, 0.0, p.steer, wb), FAR)
     c = None if icr is None else np.array(icr)
-    mid = np.array([x, y])
+    mid = np.zeros(2)
 
     # axle lines: front wheel, and the rear axle line through both rear wheels
     rear_seg = v.axle_segment(mid, n, c)
     if tri:  # make sure the rear line covers both rear wheels
-        ts = [float(np.dot(pts[k] - mid, n)) for k in ("left", "right")]
-        t0 = float(np.dot(rear_seg[0] - mid, n))
-        t1 = float(np.dot(rear_seg[1] - mid, n))
-        t0, t1 = min(t0, *ts) - 0.3, max(t1, *ts) + 0.3
-        rear_seg = np.array([mid + t0 * n, mid + t1 * n])
-    front_seg = v.axle_segment(pts["front"], nf, c)
+        t0 = min(float(rear_seg[0][1]), -half) - 0.3
+        t1 = max(float(rear_seg[1][1]), half) + 0.3
+        rear_seg = np.array([t0 * n, t1 * n])
+    front_seg = v.axle_segment(pt["front"], nf, c)
     v.set_segments(h["axles"], np.array([rear_seg, front_seg, front_seg]))
 
     h["marker"].visible = c is not None
@@ -285,13 +296,13 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     if c is not None:
         h["marker"].position = (float(c[0]), float(c[1]), 0.09)
         h["label"].position = (float(c[0]), float(c[1]), 0.35)
-        r = float(np.linalg.norm(c - mid))
+        r = float(np.linalg.norm(c))
         v.set_polyline(h["circle"], v.circle_points(float(c[0]), float(c[1]), r, 120), z=0.005)
 
-    w = kin.tricycle_wheel_speeds(p.speed, p.steer, p.wheelbase, _track(p), RADII)
+    w = kin.tricycle_wheel_speeds(p.speed, p.steer, wb, _track(p), RADII)
     s = _wheel_rates(p)[3]
     k = ARROW_SCALE
-    starts = np.array([pts["front"], pts["left"], pts["right"]])
+    starts = np.array([pt["front"], pt["left"], pt["right"]])
     vecs = np.array([k * w.v_front * ef, k * w.v_left * e, k * w.v_right * e])
     if not tri:
         vecs[2] = vecs[1]
@@ -299,7 +310,7 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
 
     # construction line through the tips of the rear velocity arrows (they meet the axle at C)
     if tri and c is not None:
-        tips = [pts["left"] + vecs[1], pts["right"] + vecs[2]]
+        tips = [pt["left"] + vecs[1], pt["right"] + vecs[2]]
         far_tip = max(tips, key=lambda q: float(np.linalg.norm(q - c)))
         v.set_segments(h["construct"], np.array([[c, far_tip]]), z=0.06)
         h["construct"].visible = True
@@ -310,10 +321,10 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     h["slip"].visible = detuned
     c2_shown = False
     if detuned and s is not None:
-        v.set_arrows(h["slip"], pts["right"] + vecs[2], k * s.slip_speed * e, z=0.06)
+        v.set_arrows(h["slip"], pt["right"] + vecs[2], k * s.slip_speed * e, z=0.06)
         if s.rear_radius is not None and abs(s.rear_radius) < FAR:
-            c2 = mid + s.rear_radius * n
-            tips = [pts["left"] + vecs[1], pts["right"] + k * RADII[2] * s.rate_commanded * e]
+            c2 = s.rear_radius * n
+            tips = [pt["left"] + vecs[1], pt["right"] + k * RADII[2] * s.rate_commanded * e]
             far_tip = max(tips, key=lambda q: float(np.linalg.norm(q - c2)))
             h["c2"].position = (float(c2[0]), float(c2[1]), 0.07)
             h["c2_label"].position = (float(c2[0]), float(c2[1]), 0.55)
@@ -321,9 +332,6 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
             c2_shown = True
     for key in ("c2", "c2_label", "c2_line"):
         h[key].visible = c2_shown
-
-    if history is not None and len(history) >= 1:
-        v.set_polyline(h["trail"], history.states[:, :2].copy(), max_points=1200)
 
 
 # --------------------------------------------------------------------------- checks

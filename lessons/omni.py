@@ -698,7 +698,9 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["lost_dir"] = v.add_arrows(sc, "/robot/lost_direction", 2, color=v.ICR, radius=0.015)
     h["lost_label"] = sc.add_label("/robot/lost_label", text="", position=(0.0, 0.0, 0.5))
     h["lost_text"] = ""
-    h["trail"] = v.add_segments(sc, "/omni/trail", 1, color=v.TRAIL, thickness=2.5)
+    h["trail"] = v.add_trail(
+        sc, "/omni/trail", color=v.TRAIL, thickness=2.5, wrap=TILE, max_jump=0.5
+    )
     tile = v.add_polyline(sc, "/omni/tile", color=(150, 150, 160), thickness=2.0, z=0.004)
     corners = TILE * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]], dtype=float)
     v.set_polyline(tile, corners, z=0.004)
@@ -843,16 +845,8 @@ def _draw_closeup(h: dict[str, Any], k: Kin, state: np.ndarray, p: Params) -> No
 
 
 def _draw_trail(h: dict[str, Any], history: Any) -> None:
-    if history is None or len(history) < 2:
-        return
-    xy = history.states[:, :2]
-    if len(xy) > 800:
-        xy = xy[np.linspace(0, len(xy) - 1, 800).astype(int)]
-    w = (xy + TILE) % (2 * TILE) - TILE
-    seg = np.stack([w[:-1], w[1:]], axis=1)
-    jump = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1) > 0.5
-    seg[jump, 1] = seg[jump, 0]
-    v.set_segments(h["trail"], seg, z=0.01)
+    if history is not None and len(history) >= 1:
+        h["trail"].update(history, history.states[:, :2])  # folded onto the floor tile
 
 
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:

@@ -281,7 +281,7 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["axle"] = v.add_segments(sc, "/robot/axle_line", 1, color=v.AXLE_LINE, thickness=2.0)
     h["heading"] = v.add_arrows(sc, "/disk/heading", 1, color=(40, 60, 150), radius=0.03)
     h["velocity"] = v.add_arrows(sc, "/disk/velocity", 1, color=v.VELOCITY, radius=0.04)
-    h["trail"] = v.add_polyline(sc, "/disk/trail")
+    h["trail"] = v.add_trail(sc, "/disk/trail")
     target = sc.add_frame("/target", show_axes=False)
     h["target"] = target
     sc.add_cylinder(
@@ -318,7 +318,7 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     v.set_arrows(h["velocity"], np.array([[x, y]]), vel, z=0.06)
     v.set_pose(h["target"], p.target_x, p.target_y, p.target_phi)
     if history is not None and len(history) >= 2:
-        v.set_polyline(h["trail"], history.states[:, :2].copy(), max_points=1200)
+        h["trail"].update(history, history.states[:, :2])
         t = history.t
         first = int(np.searchsorted(t, t[-1] - PLOT_WINDOW))
         idx = np.unique(np.linspace(first, len(t) - 1, PLOT_POINTS).astype(int))

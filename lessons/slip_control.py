@@ -127,7 +127,6 @@ L_WHEEL = 0.5  # m (slide 22)
 R_WHEEL = 0.1  # m (slide 22)
 MU_PRESETS = (0.8, 0.2, 0.08)
 DT = 1.0 / 60.0
-TRAIL_POINTS = 900
 PLOT_POINTS = 600
 TRACKING_TOL = 0.05  # m: "tracking" in the status below this radial error
 
@@ -675,8 +674,8 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["ghost"] = _add_robot(sc, "/ghost", ghost=True)
     h["ref"] = v.add_polyline(sc, "/reference/path", color=REF_COLOR, thickness=2.5, z=0.004)
     h["ref_point"] = v.add_marker(sc, "/reference/point", color=REF_COLOR, radius=0.06)
-    h["trail"] = v.add_polyline(sc, "/trails/robot", color=v.TRAIL, thickness=3.0, z=0.008)
-    h["ghost_trail"] = v.add_polyline(sc, "/trails/ghost", color=v.GHOST, thickness=2.0, z=0.006)
+    h["trail"] = v.add_trail(sc, "/trails/robot", color=v.TRAIL, thickness=3.0, z=0.008)
+    h["ghost_trail"] = v.add_trail(sc, "/trails/ghost", color=v.GHOST, thickness=2.0, z=0.006)
     h["plot"] = view.add_plot(
         "Tracking errors (slipping robot) and the ghost's radial error",
         "t (s)",
@@ -745,8 +744,8 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
         return
     k0 = _since_restart(history)
     states = history.states[k0:]
-    v.set_polyline(h["trail"], states[:, 0:2].copy(), z=0.008, max_points=TRAIL_POINTS)
-    v.set_polyline(h["ghost_trail"], states[:, 12:14].copy(), z=0.006, max_points=TRAIL_POINTS)
+    h["trail"].update(history, states[:, 0:2])
+    h["ghost_trail"].update(history, states[:, 12:14])
     t = history.t[k0:]
     n = len(t)
     if n < 2:

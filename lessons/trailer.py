@@ -350,8 +350,8 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["c0_label"] = v.add_label(sc, "/icr/C0_label", "C₀ tractor", (0.0, 0.0, 0.6))
     h["c1"] = v.add_marker(sc, "/icr/C1", color=TRAILER_COLOR, radius=0.2)
     h["c1_label"] = v.add_label(sc, "/icr/C1_label", "C₁ trailer", (0.0, 0.0, 1.3))
-    h["trail0"] = v.add_polyline(sc, "/trails/tractor", color=v.TRAIL, thickness=3.0)
-    h["trail1"] = v.add_polyline(sc, "/trails/trailer", color=TRAILER_TRAIL, thickness=3.0)
+    h["trail0"] = v.add_trail(sc, "/trails/tractor", color=v.TRAIL, thickness=3.0)
+    h["trail1"] = v.add_trail(sc, "/trails/trailer", color=TRAILER_TRAIL, thickness=3.0)
     h["zoom"] = view.add_plot(
         "Zoom: trailer axle lateral Y₁ (left +) as the steering starts",
         "t (s)",
@@ -468,8 +468,8 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     if history is None or len(history) < 2:
         return
     states = history.states
-    v.set_polyline(h["trail0"], states[:, 0:2].copy(), max_points=1200)
-    v.set_polyline(h["trail1"], states[:, IX["x1"] : IX["y1"] + 1].copy(), max_points=1200)
+    h["trail0"].update(history, states[:, 0:2])
+    h["trail1"].update(history, states[:, IX["x1"] : IX["y1"] + 1])
     t = history.t
     idx = np.unique(np.linspace(0, len(t) - 1, ZOOM_POINTS).astype(int))
     if len(idx) >= 2:

@@ -711,3 +711,14 @@ def test_wrong_way_degenerate_inputs_use_the_closed_form(a, phi):
     assert r.size >= 0.0 and math.isfinite(r.size)
     assert r.duration > 0.0 and math.isfinite(r.duration)
     assert r.duration == pytest.approx(3.0 * a * 1.5 / (1.5 + a) / 1.67, rel=1e-2) or a > 1e-3
+
+
+def test_trailer_wrong_way_too_slow_to_time_is_an_error_not_inf():
+    # found by the reliability test: a subnormal speed made the closed form's duration inf
+    p = TrailerParams(wheelbase=3.0, hitch_offset=0.5, trailer_length=4.0)
+    with pytest.raises(ValueError, match="too small to time"):
+        km.trailer_wrong_way(1e-310, 1e-12, p)  # tiny step: the closed-form path
+    with pytest.raises(ValueError, match="too small to time"):
+        km.trailer_wrong_way(1e-310, 0.3, p)  # the simulated path
+    w = km.trailer_wrong_way(1e-3, 1e-12, p)  # slow but timeable: finite and = s_cross / v
+    assert math.isfinite(w.duration) and w.duration == pytest.approx(w.distance / 1e-3)

@@ -974,6 +974,8 @@ def trailer_wrong_way(
             y_min, t_min = y1, t
         if wrong and y1 >= 0.0:
             t_cross = t - dt * y1 / (y1 - y_prev)
+            if not math.isfinite(v * t_cross):
+                raise ValueError(f"v = {v!r} m/s is too small to time the wrong-way motion")
             return TrailerWrongWay(-y_min, t_cross, t_min, v * t_cross)
         y_prev = y1
     raise RuntimeError("trailer_wrong_way: no crossing found within max_distance")
@@ -1007,6 +1009,8 @@ def _wrong_way_linear(v: float, kappa: float, a: float, lt: float) -> TrailerWro
         s_cross = brentq(g, 1e-9 * lt, hi)
         s_min = brentq(dg, 1e-9 * lt, s_cross)
         depth = -kappa * g(s_min)
+    if not math.isfinite(s_cross / v):
+        raise ValueError(f"v = {v!r} m/s is too small to time the wrong-way motion")
     return TrailerWrongWay(max(depth, 0.0), s_cross / v, s_min / v, s_cross)
 
 

@@ -33,7 +33,12 @@ from wmr_lab.runner import LessonRun, SimulationError
 log = logging.getLogger("wmr_lab.live")
 
 FRAME_HZ = 60.0
-READOUT_HZ = 15.0
+READOUT_HZ = 15.0  # readouts and charts (the "slow frames")
+SLOW_PERIOD = 1.0 / READOUT_HZ
+SWITCH_INTERVAL = 0.005  # s, see Lab.start
+MAX_STRIDE = 4  # a busy lab draws each tab at no less than FRAME_HZ / MAX_STRIDE
+BUSY_HIGH = 0.7  # fraction of the frame period: above it, draw tabs less often
+BUSY_LOW = 0.5  # below it (projected), draw them more often again
 
 
 class PortInUseError(OSError):
@@ -63,14 +68,66 @@ def port_is_free(host: str, port: int) -> bool:
     return True
 
 
+class Plot:
+    """A uPlot chart whose new data goes out only on the tab's slow frames (READOUT_HZ).
+
+    A chart's data is the whole plotted history (5-15 KB a frame); sending it 60 times a second
+    to every tab was most of the bytes on the wire, for a chart nobody reads at 60 Hz. Data set
+    between slow frames is kept and sent on the next slow frame, so the last value always
+    arrives (the session draws a slow frame while any chart has data waiting).
+    """
+
+    def __init__(self, handle: Any, view: ViewContext) -> None:
+        self._handle = handle
+        self._view = view
+        self._pending: Any = None
+
+    @property
+    def data(self) -> Any:
+        return self._handle.data if self._pending is None else self._pending
+
+    @data.setter
+    def data(self, value: Any) -> None:
+        if self._view.slow_frame:
+            self._handle.data = value
+            self._pending = None
+        else:
+            self._pending = value
+
+    @property
+    def waiting(self) -> bool:
+        return self._pending is not None
+
+    def send(self) -> None:
+        if self._pending is not None:
+            self._handle.data, self._pending = self._pending, None
+
+    def __getattr__(self, attr: str) -> Any:
+        return getattr(self._handle, attr)
+
+
 @dataclass
 class ViewContext:
-    """What a lesson's ``build``/``draw`` get: the tab's scene and GUI, and plot helpers."""
+    """What a lesson's ``build``/``draw`` get: the tab's scene and GUI, and plot helpers.
+
+    ``slow_frame`` is True on frames that also update the readouts (READOUT_HZ, and at once
+    after a change): charts send their data only then. Headless, every frame is slow.
+    """
 
     scene: Any
     gui: Any
     client: Any = None
     handles: dict[str, Any] = field(default_factory=dict)
+    slow_frame: bool = True
+    plots: list[Plot] = field(default_factory=list)
+
+    @property
+    def plots_waiting(self) -> bool:
+        return any(p.waiting for p in self.plots)
+
+    def send_plots(self) -> None:
+        for p in self.plots:
+            p.send()
 
     def add_plot(
         self,
@@ -97,9 +154,12 @@ class ViewContext:
             scales["y"] = up.Scale(auto=False, range=y_range)
         data = tuple(np.zeros(2) for _ in range(len(series) + 1))
         axes = (up.Axis(label=x_label), up.Axis(label=y_label))
-        return self.gui.add_uplot(
+        handle = self.gui.add_uplot(
             data, tuple(ser), title=title, scales=scales, axes=axes, height=height
         )
+        plot = Plot(handle, self)
+        self.plots.append(plot)
+        return plot
 
 
 def _slider_value(param: Param, value: float) -> float:
@@ -129,6 +189,8 @@ class Session:
         self._last_readout_text = ""
         self._status_text = ""
         self.frames = 0
+        self.last_frame = 0.0  # perf_counter time of this tab's last frame from the sim loop
+        self._slow_due = False  # readouts and charts owed after a scene-only draw
         self.inputs: dict[str, Any] = {}
         self._build()
 
@@ -227,7 +289,7 @@ class Session:
                     "Presenter", ("Present", "Stop presenting", "Next ▶")
                 )
                 present.on_click(self._on_presenter)
-            self.view = ViewContext(scene=client.scene, gui=gui, client=client)
+            self.view = ViewContext(scene=v.QuietScene(client.scene), gui=gui, client=client)
             v.add_ground(client.scene)
             self.handles = (
                 lesson.build(self.view, self.run.params) if lesson.build is not None else None
@@ -251,7 +313,14 @@ class Session:
                 initial_value=_slider_value(p, p.default),
                 hint=hint,
             )
-        h.on_update(lambda event, p=p, h=h: self._on_input(p, h, event))
+
+        async def on_update(event: Any, p: Param = p, h: Any = h) -> None:
+            # a coroutine: viser runs it on its event loop as the message arrives, so the
+            # change is drawn and sent from that one thread (a plain callback would wait for a
+            # pool thread, and the send for the loop thread: two hand-overs of the GIL)
+            self._on_input(p, h, event)
+
+        h.on_update(on_update)
         return h
 
     def _on_input(self, p: Param, handle: Any, event: Any) -> None:
@@ -270,7 +339,10 @@ class Session:
             self._sync_inputs()
             return
         self._shown_params = self.run.params
-        self.draw(time.perf_counter(), readouts_now=True)  # on the wire now, not next tick
+        # the scene goes on the wire now, not next tick; readouts and charts follow on the
+        # next tick, so they do not delay it
+        self.draw(time.perf_counter(), slow=False)
+        self._slow_due = True
 
     def _sync_inputs(self) -> None:
         """Make every input show the session's parameters (after reset, rejection or a demo)."""
@@ -399,21 +471,30 @@ class Session:
         show_caption = bool(self.following and self.cs.caption)
         if self.caption_md.visible != show_caption:
             self.caption_md.visible = show_caption
-        if run.version == self._drawn_version and now - self._last_readout_time < 0.5:
+        if self._slow_due:
+            self._slow_due = False
+            self.draw(now, slow=True)
+            return
+        if (
+            run.version == self._drawn_version
+            and now - self._last_readout_time < 0.5
+            and not (self.view.plots_waiting and now - self._last_readout_time >= SLOW_PERIOD)
+        ):
             return
         self.draw(now)
 
-    def draw(self, now: float, readouts_now: bool = False) -> None:
-        """Send this tab one frame: the lesson's draw, and readouts at READOUT_HZ.
+    def draw(self, now: float, slow: bool | None = None) -> None:
+        """Send this tab one frame: the lesson's draw, and on slow frames readouts and charts.
 
         Called by the sim loop every frame, and at once from a slider callback so a change is
-        on the wire without waiting for the next tick (serialised by the draw lock).
+        on the wire without waiting for the next tick (serialised by the draw lock). ``slow``:
+        None = readouts and charts at READOUT_HZ, True = now, False = not in this frame.
         """
         run = self.run
         with self._draw_lock:
             with run.lock:
                 state, params, version = run.state, run.params, run.version
-                show = readouts_now or now - self._last_readout_time >= 1.0 / READOUT_HZ
+                show = now - self._last_readout_time >= SLOW_PERIOD if slow is None else slow
                 try:
                     readouts = run.lesson.readouts(state, params) if show else None
                 except Exception as exc:  # a broken readout must not freeze this tab silently
@@ -423,6 +504,7 @@ class Session:
                     run.playing = False
                     readouts = {}
             with self.client.atomic():
+                self.view.slow_frame = show
                 if self.lesson.draw is not None and self.handles is not None:
                     try:
                         self.lesson.draw(self.view, self.handles, state, params, run.history)
@@ -430,6 +512,8 @@ class Session:
                         log.exception("draw failed in lesson %s", self.lesson.id)
                         run.error = f"drawing failed ({type(exc).__name__}: {exc})"
                         run.playing = False
+                if show:
+                    self.view.send_plots()  # data set on fast frames since the last slow one
                 if readouts is not None:
                     self._last_readout_time = now
                     self._show_readouts(readouts)
@@ -473,6 +557,8 @@ class Lab:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.frame_times: list[float] = []
+        self.stride = 1  # every tab is drawn every stride-th tick (see _adapt_stride)
+        self._busy = 0.0  # smoothed fraction of the frame period the ticks take
 
     def port_of(self, lesson_id: str) -> int:
         for k, lesson in enumerate(self.lessons):
@@ -499,9 +585,16 @@ class Lab:
                 raise PortInUseError(port, f"viewer of lesson '{lesson.id}'", "--viser-port")
 
     def start(self) -> None:
+        import sys
+
         import viser
 
         self.check_ports()
+        # Python hands the GIL to a waiting thread only every switch interval (5 ms by
+        # default). While the sim thread draws other tabs, a slider's callback thread and
+        # viser's sending thread wait that long for each hand-over; 0.5 ms keeps a change's
+        # path short at a small cost in switches.
+        sys.setswitchinterval(SWITCH_INTERVAL)
         for k, lesson in enumerate(self.lessons):
             port = self.viser_port + k
             with contextlib.redirect_stdout(io.StringIO()):  # viser prints a URL box regardless
@@ -543,6 +636,7 @@ class Lab:
         period = 1.0 / FRAME_HZ
         last = time.perf_counter()
         next_tick = last
+        tick = 0
         while not self._stop.is_set():
             now = time.perf_counter()
             wall_dt = min(now - last, 0.1)
@@ -550,12 +644,19 @@ class Lab:
             self.classroom.step_all(wall_dt)
             with self._sessions_lock:
                 sessions = list(self.sessions.values())
-            for s in sessions:
+            stride = self.stride
+            for i, s in enumerate(sessions):
+                if (tick + i) % stride:
+                    continue  # this tab's turn is on another tick (the lab is busy)
                 try:
-                    s.frame(wall_dt, now)
+                    s.frame(min(now - s.last_frame, 0.1) if s.last_frame else wall_dt, now)
                 except Exception:  # a disconnected client or a broken lesson: skip it
                     log.debug("frame failed", exc_info=True)
-            self.frame_times.append(time.perf_counter() - now)
+                s.last_frame = now
+            work = time.perf_counter() - now
+            self.frame_times.append(work)
+            self._adapt_stride(work / period)
+            tick += 1
             if len(self.frame_times) > 600:
                 del self.frame_times[:300]
             next_tick += period
@@ -564,6 +665,25 @@ class Lab:
                 next_tick = time.perf_counter()
                 delay = 0.0
             self._stop.wait(max(delay, 0.0))
+
+    def _adapt_stride(self, busy: float) -> None:
+        """Draw each tab every ``stride``-th tick when the ticks are busy (many tabs).
+
+        At stride 1 every tab gets 60 frames/s. When the work of a tick takes more than
+        BUSY_HIGH of the frame period on average, every tab gets one frame in two (30/s), and so
+        on down to 60 / MAX_STRIDE: the loop slows every tab evenly instead of falling behind,
+        and the server keeps time for input. It steps back up when the projected load of the
+        faster rate is under BUSY_LOW. Simulated time is unaffected (each tab steps by the wall
+        time since its own last frame).
+        """
+        self._busy = 0.9 * self._busy + 0.1 * busy
+        k = self.stride
+        if self._busy > BUSY_HIGH and k < MAX_STRIDE:
+            self.stride = k + 1
+            self._busy *= k / (k + 1)
+        elif k > 1 and self._busy * k / (k - 1) < BUSY_LOW:
+            self.stride = k - 1
+            self._busy *= k / (k - 1)
 
     def stop(self) -> None:
         self._stop.set()

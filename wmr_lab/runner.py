@@ -59,6 +59,11 @@ class History:
     def __len__(self) -> int:
         return self._n
 
+    @property
+    def count(self) -> int:
+        """Samples appended since this recording started (kept ones and dropped ones)."""
+        return self._count
+
     def append(self, t: float, state: np.ndarray, readouts: Mapping[str, Any]) -> None:
         row = [_readout_float(readouts.get(n)) for n in self.names]
         cap = self.capacity
@@ -190,7 +195,7 @@ class LessonRun:
                 f"lesson '{self.lesson.id}': {what} has shape {state.shape}, "
                 f"expected ({len(self.lesson.state_names)},); paused. Reset to continue."
             )
-        if not np.all(np.isfinite(state)):
+        if not all(map(math.isfinite, state.tolist())):
             bad = [
                 n
                 for n, v in zip(self.lesson.state_names, state, strict=True)

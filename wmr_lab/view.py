@@ -30,6 +30,107 @@ SLIP = (220, 40, 200)
 GHOST = (150, 150, 150)
 
 
+def _same_key(value: Any) -> Any:
+    """A cheap, exact identity for an assigned value, or None when it cannot be compared."""
+    if isinstance(value, np.ndarray):
+        return (value.dtype.str, value.shape, value.tobytes())
+    if isinstance(value, (bool, int, float, str)):
+        return (type(value), value)
+    if isinstance(value, tuple) and all(isinstance(x, (int, float)) for x in value):
+        return value
+    return None
+
+
+def _pose_messages() -> dict[str, Any]:
+    """viser 1.1's pose message classes, for :func:`_set_pose_fast` (empty: use the setters)."""
+    try:
+        import viser
+        from viser import _messages
+    except ImportError:
+        return {}
+    if not viser.__version__.startswith("1.1."):
+        return {}
+    return {"position": _messages.SetPositionMessage, "wxyz": _messages.SetOrientationMessage}
+
+
+_POSE_MESSAGES = {"position": 3, "wxyz": 4}  # prop -> length
+_POSE_FAST: dict[str, Any] = {}  # filled on first use (importing viser is not free)
+
+
+def _set_pose_fast(handle: Any, attr: str, value: Any) -> None:
+    """``handle.position = value`` (or ``wxyz``) without viser's per-call ``np.allclose``.
+
+    viser 1.1's pose setter casts the value, compares it with ``np.allclose`` (half of its
+    36 µs), stores it in place and queues a Set*Message through the scene's owner-stamping
+    queue. This does the same store and queue. Quiet has already dropped equal values, so the
+    comparison is not needed. ``tests/test_view.py`` checks that both paths queue the same
+    message and leave the same state, so a viser change that breaks this fails there.
+    """
+    impl = getattr(handle, "_impl", None)
+    make = _POSE_FAST.get(attr)
+    if impl is None or make is None:
+        setattr(handle, attr, value)
+        return
+    cast = tuple(float(x) for x in value)
+    if len(cast) != _POSE_MESSAGES[attr]:
+        raise ValueError(f"{attr} needs {_POSE_MESSAGES[attr]} numbers, got {len(cast)}")
+    getattr(impl, attr)[:] = cast
+    impl.api._queue_scene_message(make(impl.name, cast))
+
+
+class Quiet:
+    """A scene handle that drops an assignment equal to the last one it passed on.
+
+    viser checks every assignment itself, but that check (cast, then ``np.allclose``) costs
+    about 20 µs, and a frame assigns 20-40 props per tab of which most (labels, markers,
+    wheel offsets, paths) have not changed: the exact comparison here costs under 1 µs. Reads
+    and method calls go to the handle. Only for props the server alone writes (a value the
+    browser changes, such as a dragged gizmo, would make the cache stale).
+    """
+
+    __slots__ = ("_handle", "_last")
+
+    def __init__(self, handle: Any) -> None:
+        object.__setattr__(self, "_handle", handle)
+        object.__setattr__(self, "_last", {})
+
+    def __getattr__(self, attr: str) -> Any:
+        return getattr(self._handle, attr)
+
+    def __setattr__(self, attr: str, value: Any) -> None:
+        key = _same_key(value)
+        last = self._last
+        if key is not None and last.get(attr) == key:
+            return
+        if attr in _POSE_MESSAGES and _POSE_FAST:
+            _set_pose_fast(self._handle, attr, value)
+        else:
+            setattr(self._handle, attr, value)
+        if key is None:
+            last.pop(attr, None)
+        else:
+            last[attr] = key
+
+
+class QuietScene:
+    """A tab's scene whose ``add_*`` methods return :class:`Quiet` handles."""
+
+    def __init__(self, scene: Any) -> None:
+        self._scene = scene
+        if not _POSE_FAST:
+            _POSE_FAST.update(_pose_messages())
+
+    def __getattr__(self, name: str) -> Any:
+        attr = getattr(self._scene, name)
+        if not (name.startswith("add_") and callable(attr)):
+            return attr
+
+        def add(*args: Any, **kwargs: Any) -> Quiet:
+            return Quiet(attr(*args, **kwargs))
+
+        return add
+
+
 def quat_yaw(yaw: float) -> tuple[float, float, float, float]:
     """Unit quaternion (w, x, y, z) of a rotation by ``yaw`` about +Z."""
     return (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
@@ -140,6 +241,111 @@ def set_polyline(handle: Any, xy: np.ndarray, z: float = 0.01, max_points: int =
         idx = np.linspace(0, len(xy) - 1, max_points).astype(int)
         xy = xy[idx]
     handle.points = polyline_segments(xy, z).astype(np.float32)
+
+
+class Trail:
+    """A long polyline drawn as a ring of fixed chunks, so that a frame sends only the newest.
+
+    A trail re-sent whole every frame costs bytes in proportion to its length, per tab and per
+    frame (1 200 points are 29 KB, 60 times a second). Here the trail is ``len(chunks)`` line
+    nodes of at most ``chunk`` segments each: a finished chunk stays on the client untouched, and
+    a frame re-sends only the live chunk (at most ``chunk`` segments). When every chunk is used,
+    the oldest is reused, so the trail shows the last ``len(chunks) * chunk`` samples.
+
+    The trail follows a recording (``runner.History``) by its sample count, so a new recording
+    (reset), a recording restarted further on, or a jump longer than the live chunk redraws it
+    from the points it is given. ``wrap`` folds points onto the square [-wrap, wrap)²
+    (a floor tile), and a segment longer than ``max_jump`` is not drawn (where a point wrapped).
+    """
+
+    def __init__(
+        self,
+        chunks: Sequence[Any],
+        chunk: int,
+        z: float = 0.01,
+        wrap: float | None = None,
+        max_jump: float | None = None,
+    ) -> None:
+        if chunk < 1 or len(chunks) < 2:
+            raise ValueError("a trail needs at least 2 chunks of at least 1 segment")
+        self.chunks = list(chunks)
+        self.chunk = chunk
+        self.z = z
+        self.wrap = wrap
+        self.max_jump = max_jump
+        self._source: Any = None
+        self._first = 0  # sample number of the live chunk's first point
+        self._end = 0  # one past the last sample drawn
+        self._live = 0  # index of the live chunk
+        self._dirty: set[int] = set()  # chunks that hold points
+
+    @property
+    def capacity(self) -> int:
+        """Samples shown at most (older ones are dropped chunk by chunk)."""
+        return (len(self.chunks) - 1) * self.chunk + 1
+
+    def update(self, history: Any, xy: np.ndarray) -> None:
+        """Draw ``xy``, the last ``len(xy)`` samples of ``history`` (its ``count`` so far)."""
+        end = int(history.count)
+        n = len(xy)
+        start = end - n
+        if n == 0:
+            return
+        if history is not self._source or end < self._end or start > self._first:
+            self._restart(history, max(start, end - self.capacity))
+        if end == self._end:
+            return
+        k = self.chunk
+        while end - self._first > k + 1:  # the live chunk is full: freeze it, open the next
+            if self._end < self._first + k + 1:  # not yet sent with all its points
+                self._send(self._live, xy, self._first, self._first + k + 1, start)
+            self._first += k
+            self._live = (self._live + 1) % len(self.chunks)
+        self._send(self._live, xy, self._first, end, start)
+        self._end = end
+
+    def _restart(self, source: Any, first: int) -> None:
+        empty = polyline_segments(np.zeros((1, 2)), self.z).astype(np.float32)
+        for i in self._dirty:
+            self.chunks[i].points = empty
+        self._dirty.clear()
+        self._source = source
+        self._first = self._end = first
+        self._live = 0
+
+    def _send(self, i: int, xy: np.ndarray, a: int, b: int, start: int) -> None:
+        pts = xy[a - start : b - start, :2]
+        if len(pts) < 2:  # one point: a degenerate segment
+            pts = np.concatenate([pts, pts]) if len(pts) else np.zeros((2, 2))
+        if self.wrap is not None:
+            pts = (pts + self.wrap) % (2 * self.wrap) - self.wrap
+        seg = np.empty((len(pts) - 1, 2, 3), dtype=np.float32)
+        seg[:, 0, :2] = pts[:-1]
+        seg[:, 1, :2] = pts[1:]
+        seg[:, :, 2] = self.z
+        if self.max_jump is not None:
+            d = seg[:, 1, :2] - seg[:, 0, :2]
+            jump = np.einsum("ij,ij->i", d, d) > self.max_jump**2
+            seg[jump, 1] = seg[jump, 0]
+        self.chunks[i].points = seg
+        self._dirty.add(i)
+
+
+def add_trail(
+    scene: Any,
+    name: str,
+    color: RGB = TRAIL,
+    thickness: float = 3.0,
+    z: float = 0.01,
+    chunks: int = 32,
+    chunk: int = 128,
+    wrap: float | None = None,
+    max_jump: float | None = None,
+) -> Trail:
+    """A trail of recorded positions (``name/0`` … ``name/{chunks-1}``); see :class:`Trail`."""
+    scene.add_frame(name, show_axes=False)
+    nodes = [add_polyline(scene, f"{name}/{i}", color, thickness, z) for i in range(chunks)]
+    return Trail(nodes, chunk, z, wrap, max_jump)
 
 
 def add_segments(

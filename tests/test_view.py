@@ -1,0 +1,119 @@
+"""The chunked trail (view.Trail): what it draws equals the recorded path, and a frame sends
+only the live chunk."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wmr_lab import view as v
+from wmr_lab.runner import History
+
+
+class Node:
+    """A line-segments handle stand-in that records what was sent."""
+
+    def __init__(self) -> None:
+        self.points = np.zeros((1, 2, 3), dtype=np.float32)
+        self.sent: list[int] = []
+
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+        if name == "points" and hasattr(self, "sent"):
+            self.sent.append(len(value))
+
+
+def drawn_segments(trail: v.Trail) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    out = []
+    for node in trail.chunks:
+        for a, b in np.asarray(node.points, dtype=float)[:, :, :2]:
+            if not np.allclose(a, b):
+                out.append((tuple(a), tuple(b)))
+    return out
+
+
+def record(h: History, path: np.ndarray, k: int) -> None:
+    for _ in range(k):
+        i = h.count
+        h.append(float(i), np.array([path[i, 0], path[i, 1]]), {})
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_trail_draws_the_recorded_path_and_sends_only_the_live_chunk(seed):
+    rng = np.random.default_rng(seed)
+    chunks, chunk = 6, 10
+    path = np.cumsum(rng.normal(size=(5000, 2)), axis=0)  # distinct points: segments identify
+    index = {tuple(np.float32(p)): i for i, p in enumerate(path)}
+    trail = v.Trail([Node() for _ in range(chunks)], chunk)
+    h = History(40, 2, ())  # smaller than the trail's capacity (51 samples)
+    drawn_total = 0
+    since = 0  # a lesson may draw only the samples since a restart; that point only moves on
+    for _ in range(300):
+        op = rng.random()
+        if op < 0.05:
+            h = History(40, 2, ())  # a reset: a new recording
+            since = 0
+        k = int(rng.choice([0, 1, 1, 1, 2, 3, 9, 15, 60]))
+        record(h, path, k)
+        if len(h) == 0:
+            continue
+        for node in trail.chunks:
+            node.sent.clear()
+        steady = op >= 0.05
+        if rng.random() < 0.1:
+            since = int(rng.integers(since, h.count))
+            steady = False
+        tail = h.states[max(0, since - (h.count - len(h))) :]
+        trail.update(h, tail)
+        segs = drawn_segments(trail)
+        starts = sorted(index[tuple(np.float32(a))] for a, _ in segs)
+        # every drawn segment joins two consecutive samples ...
+        for a, b in segs:
+            assert index[tuple(np.float32(b))] == index[tuple(np.float32(a))] + 1
+        # ... they are one unbroken run that ends at the newest sample ...
+        if len(tail) >= 2:
+            assert starts == list(range(starts[0], starts[0] + len(starts)))
+            assert starts[-1] == h.count - 2
+            # ... which holds the tail it was given, up to the capacity
+            assert len(starts) >= min(len(tail), (chunks - 2) * chunk + 1) - 1
+            assert len(starts) <= chunks * chunk
+        sent = sum(sum(node.sent) for node in trail.chunks)
+        if k == 1 and steady:
+            assert sent <= chunk, "a one-sample frame sent more than the live chunk"
+        drawn_total += sent
+    assert drawn_total > 0
+
+
+def test_trail_steady_state_bytes_do_not_grow_with_length():
+    trail = v.Trail([Node() for _ in range(32)], 128)
+    h = History(4000, 2, ())
+    path = np.column_stack([np.linspace(0, 40, 10000), np.sin(np.linspace(0, 40, 10000))])
+    record(h, path, 1)
+    per_frame = []
+    for _ in range(3000):
+        record(h, path, 1)
+        for node in trail.chunks:
+            node.sent.clear()
+        trail.update(h, h.states)
+        per_frame.append(sum(sum(node.sent) for node in trail.chunks))
+    # a whole-polyline resend would send len(history) - 1 segments: up to 2999 here
+    assert max(per_frame) <= 128
+    assert np.mean(per_frame) < 70
+
+
+def test_trail_wraps_onto_the_tile_and_breaks_at_the_fold():
+    trail = v.Trail([Node() for _ in range(10)], 16, wrap=1.25, max_jump=0.5)
+    h = History(400, 2, ())
+    x = np.linspace(0.0, 6.0, 120)  # crosses the tile edge at 1.25 and 3.75
+    record(h, np.column_stack([x, 0.3 * x]), 120)
+    trail.update(h, h.states)
+    pts = np.concatenate([np.asarray(n.points, dtype=float) for n in trail.chunks])
+    assert np.all(pts[:, :, :2] >= -1.25) and np.all(pts[:, :, :2] < 1.25)
+    lengths = np.linalg.norm(pts[:, 1, :2] - pts[:, 0, :2], axis=1)
+    assert lengths.max() < 0.5  # the fold is not drawn as a line across the tile
+    assert (lengths > 0).sum() >= 119 - 4  # all other steps are drawn
+
+
+def test_trail_needs_two_chunks():
+    with pytest.raises(ValueError, match="at least 2 chunks"):
+        v.Trail([Node()], 10)
