@@ -117,3 +117,67 @@ def test_trail_wraps_onto_the_tile_and_breaks_at_the_fold():
 def test_trail_needs_two_chunks():
     with pytest.raises(ValueError, match="at least 2 chunks"):
         v.Trail([Node()], 10)
+
+
+class Recording:
+    """A handle that records the assignments that reach it."""
+
+    def __init__(self) -> None:
+        object.__setattr__(self, "got", [])
+
+    def __setattr__(self, name, value):
+        self.got.append((name, value))
+
+
+def test_quiet_passes_changes_and_drops_repeats():
+    h = Recording()
+    q = v.Quiet(h)
+    q.visible = True
+    q.visible = True
+    q.text = "C"
+    q.text = "C"
+    q.points = np.zeros((2, 2, 3), np.float32)
+    q.points = np.zeros((2, 2, 3), np.float32)  # equal content: dropped
+    q.points = np.ones((2, 2, 3), np.float32)
+    q.points = np.ones((3, 2, 3), np.float32)  # new shape: passed
+    q.visible = False
+    q.color = [1, 2, 3]  # not comparable cheaply: always passed
+    q.color = [1, 2, 3]
+    names = [n for n, _ in h.got]
+    assert names == ["visible", "text", "points", "points", "points", "visible", "color", "color"]
+
+
+def test_pose_fast_path_queues_what_the_viser_setter_queues():
+    """_set_pose_fast reads viser 1.1 internals: it must leave the same state and queue the same
+    message as the public setter (a viser change that breaks this fails here)."""
+    import contextlib
+    import io
+
+    import viser
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        scene = v.QuietScene(server.scene)
+        assert v._POSE_FAST, "the fast path is off for this viser version"
+        fast = scene.add_box("/fast", dimensions=(1, 1, 1))
+        slow = server.scene.add_box("/slow", dimensions=(1, 1, 1))
+        buffer = server._websock_server.get_message_buffer()
+
+        def last_message():
+            return buffer.message_from_id[buffer.message_counter - 1]
+
+        for attr, value in (("position", (0.3, -1.25, 0.5)), ("wxyz", v.quat_yaw(0.7))):
+            setattr(slow, attr, value)
+            want = last_message()
+            setattr(fast, attr, value)
+            got = last_message()
+            assert type(got) is type(want)
+            assert got.name == "/fast" and want.name == "/slow"
+            assert getattr(got, attr) == getattr(want, attr) == tuple(value)
+            assert got.owner == want.owner
+            assert np.array_equal(getattr(fast, attr), getattr(slow, attr))
+        with pytest.raises(ValueError, match="needs 3 numbers"):
+            fast.position = (1.0, 2.0)
+    finally:
+        server.stop()
