@@ -104,3 +104,14 @@ def test_tiny_run_has_every_section_and_agrees(tmp_path):
     path = tmp_path / "b.json"
     path.write_text(json.dumps(res, default=float))
     assert set(json.loads(path.read_text())) == set(res)
+
+
+def test_server_side_latency_pairs_every_change_with_its_window():
+    res = bench.server_side_latency(6)
+    assert res["changes_answered"] == 6, res
+    ss, hop, e2e = res["server_side_ms"], res["inbound_hop_ms"], res["end_to_end_sent_ms"]
+    assert ss["n"] == hop["n"] == e2e["n"] == 6
+    # the two parts add up to the end-to-end time of the same changes, and both are positive
+    assert 0 < ss["min"] and 0 < hop["min"]
+    assert abs((ss["median"] + hop["median"]) - e2e["median"]) < 0.5 * e2e["median"]
+    assert ss["max"] < 2000  # an answer came within the probe's 2 s timeout

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 from wmr_lab import registry
 from wmr_lab.lesson import Lesson
-from wmr_lab.runner import LessonRun
+from wmr_lab.runner import LIVE_RECORD_DT, LessonRun
 
 
 class ClassSession:
@@ -26,7 +26,7 @@ class ClassSession:
 
     def __init__(self, lesson: Lesson) -> None:
         self.lesson = lesson
-        self.run = LessonRun(lesson, record_dt=1.0 / 60.0, max_records=4000)
+        self.run = LessonRun(lesson, record_dt=LIVE_RECORD_DT, max_records=4000)
         self.run.playing = False  # a class session starts paused: the instructor starts it
         self.caption = ""
         self.presenter = False

@@ -28,7 +28,7 @@ from wmr_lab import registry
 from wmr_lab import view as v
 from wmr_lab.classroom import Classroom
 from wmr_lab.lesson import Lesson, Param, ParamError
-from wmr_lab.runner import LessonRun, SimulationError
+from wmr_lab.runner import LIVE_RECORD_DT, LessonRun, SimulationError
 
 log = logging.getLogger("wmr_lab.live")
 
@@ -37,8 +37,8 @@ READOUT_HZ = 15.0  # readouts and charts (the "slow frames")
 SLOW_PERIOD = 1.0 / READOUT_HZ
 SWITCH_INTERVAL = 0.005  # s, see Lab.start
 MAX_STRIDE = 4  # a busy lab draws each tab at no less than FRAME_HZ / MAX_STRIDE
-BUSY_HIGH = 0.7  # fraction of the frame period: above it, draw tabs less often
-BUSY_LOW = 0.5  # below it (projected), draw them more often again
+BUSY_HIGH = 0.85  # fraction of the frame period: above it, draw tabs less often
+BUSY_LOW = 0.75  # below it (projected), draw them more often again
 
 
 class PortInUseError(OSError):
@@ -174,7 +174,7 @@ class Session:
         self.lab = lab
         self.lesson = lesson
         self.client = client
-        self.own_run = LessonRun(lesson, record_dt=1.0 / FRAME_HZ, max_records=4000)
+        self.own_run = LessonRun(lesson, record_dt=LIVE_RECORD_DT, max_records=4000)
         self.cs = lab.classroom[lesson.id]
         self.broke_away = False  # left the class while presenter mode is on
         self.follow_pick = False  # the student ticked "Follow the class"

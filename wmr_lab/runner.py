@@ -38,6 +38,11 @@ def _readout_float(value: Any) -> float:
     return float(value)
 
 
+LIVE_RECORD_DT = 1.0 / 30.0
+"""Sample interval of the live lab's recordings [s] (trails, charts, exports): 30 samples a
+second draw a smooth trail and chart, at half the cost of one per frame."""
+
+
 class History:
     """Recorded samples in a ring buffer with O(1) contiguous views (a doubled buffer).
 

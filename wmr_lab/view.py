@@ -10,6 +10,7 @@ Scene conventions: +Z up, ground grid at z = 0, 1 scene unit = 1 m, world X/Y as
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -240,7 +241,14 @@ def set_polyline(handle: Any, xy: np.ndarray, z: float = 0.01, max_points: int =
     if len(xy) > max_points:
         idx = np.linspace(0, len(xy) - 1, max_points).astype(int)
         xy = xy[idx]
-    handle.points = polyline_segments(xy, z).astype(np.float32)
+    if len(xy) < 2:
+        handle.points = polyline_segments(xy, z).astype(np.float32)
+        return
+    seg = np.empty((len(xy) - 1, 2, 3), dtype=np.float32)
+    seg[:, 0, :2] = xy[:-1]
+    seg[:, 1, :2] = xy[1:]
+    seg[:, :, 2] = z
+    handle.points = seg
 
 
 class Trail:
@@ -364,8 +372,12 @@ def add_segments(
 def set_segments(handle: Any, segments: np.ndarray, z: float = 0.02) -> None:
     seg = np.asarray(segments, dtype=float)
     if seg.shape[-1] == 2:
-        seg = np.concatenate([seg, np.full(seg.shape[:-1] + (1,), z)], axis=-1)
-    handle.points = seg.astype(np.float32)
+        out = np.empty(seg.shape[:-1] + (3,), dtype=np.float32)
+        out[..., :2] = seg
+        out[..., 2] = z
+        handle.points = out
+    else:
+        handle.points = seg.astype(np.float32)
 
 
 def add_arrows(scene: Any, name: str, n: int, color: RGB = VELOCITY, radius: float = 0.02) -> Any:
@@ -384,16 +396,14 @@ def add_arrows(scene: Any, name: str, n: int, color: RGB = VELOCITY, radius: flo
 
 def set_arrows(handle: Any, starts: np.ndarray, vectors: np.ndarray, z: float = 0.05) -> None:
     s = np.asarray(starts, dtype=float).reshape(-1, 2)
-    v = np.asarray(vectors, dtype=float).reshape(-1, 2)
+    v = np.array(vectors, dtype=float).reshape(-1, 2)  # a copy
     # a zero-length arrow renders oddly; keep a tiny length along x
-    tiny = np.linalg.norm(v, axis=1) < 1e-6
-    v = v.copy()
-    v[tiny] = (1e-4, 0.0)
-    pts = np.zeros((len(s), 2, 3))
+    v[np.einsum("ij,ij->i", v, v) < 1e-12] = (1e-4, 0.0)
+    pts = np.empty((len(s), 2, 3), dtype=np.float32)
     pts[:, 0, :2] = s
     pts[:, 1, :2] = s + v
     pts[:, :, 2] = z
-    handle.points = pts.astype(np.float32)
+    handle.points = pts
 
 
 def add_marker(scene: Any, name: str, color: RGB = ICR, radius: float = 0.08) -> Any:
@@ -404,9 +414,16 @@ def add_label(scene: Any, name: str, text: str, position: Sequence[float] = (0, 
     return scene.add_label(name, text=text, position=tuple(position))
 
 
-def circle_points(cx: float, cy: float, radius: float, n: int = 96) -> np.ndarray:
+@functools.lru_cache(maxsize=8)
+def _unit_circle(n: int) -> np.ndarray:
     a = np.linspace(0.0, 2 * math.pi, n)
-    return np.column_stack([cx + radius * np.cos(a), cy + radius * np.sin(a)])
+    out = np.column_stack([np.cos(a), np.sin(a)])
+    out.setflags(write=False)
+    return out
+
+
+def circle_points(cx: float, cy: float, radius: float, n: int = 96) -> np.ndarray:
+    return radius * _unit_circle(n) + (cx, cy)
 
 
 def axle_segment(
