@@ -253,7 +253,7 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     wl["front"].set(*body["front"], p.steer, float(state[3]))
     wl["left"].set(*body["left"], 0.0, float(state[4]))
     wl["right"].set(*body["right"], 0.0, float(state[5]))
-    if h["drawn_for"] != p:
+    if h["drawn_for"] is not p and h["drawn_for"] != p:
         h["drawn_for"] = p
         _draw_construction(h, p, body)
     if history is not None and len(history) >= 1:

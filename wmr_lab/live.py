@@ -471,9 +471,12 @@ class Session:
         show_caption = bool(self.following and self.cs.caption)
         if self.caption_md.visible != show_caption:
             self.caption_md.visible = show_caption
+        # at stride 1 a flush sends each frame at once (viser's own windows cap near 56 Hz);
+        # a busy lab draws each tab at 30 Hz or less and lets viser's window timer send it
+        flush = self.lab.stride == 1
         if self._slow_due:
             self._slow_due = False
-            self.draw(now, slow=True)
+            self.draw(now, slow=True, flush=flush)
             return
         if (
             run.version == self._drawn_version
@@ -481,9 +484,9 @@ class Session:
             and not (self.view.plots_waiting and now - self._last_readout_time >= SLOW_PERIOD)
         ):
             return
-        self.draw(now)
+        self.draw(now, flush=flush)
 
-    def draw(self, now: float, slow: bool | None = None) -> None:
+    def draw(self, now: float, slow: bool | None = None, flush: bool = True) -> None:
         """Send this tab one frame: the lesson's draw, and on slow frames readouts and charts.
 
         Called by the sim loop every frame, and at once from a slider callback so a change is
@@ -518,7 +521,8 @@ class Session:
                     self._last_readout_time = now
                     self._show_readouts(readouts)
                     self._update_status()
-            self.client.flush()
+            if flush:
+                self.client.flush()
             self._drawn_version = version
             self.frames += 1
 

@@ -37,7 +37,11 @@ def _same_key(value: Any) -> Any:
         return (value.dtype.str, value.shape, value.tobytes())
     if isinstance(value, (bool, int, float, str)):
         return (type(value), value)
-    if isinstance(value, tuple) and all(isinstance(x, (int, float)) for x in value):
+    if type(value) is tuple:  # poses: tuples of numbers (hashable); not tuples of arrays
+        try:
+            hash(value)
+        except TypeError:
+            return None
         return value
     return None
 
