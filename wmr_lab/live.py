@@ -35,7 +35,7 @@ log = logging.getLogger("wmr_lab.live")
 FRAME_HZ = 60.0
 READOUT_HZ = 15.0  # readouts and charts (the "slow frames")
 SLOW_PERIOD = 1.0 / READOUT_HZ
-SWITCH_INTERVAL = 0.005  # s, see Lab.start
+SWITCH_INTERVAL = 0.0005  # s, see Lab.start
 MAX_STRIDE = 4  # a busy lab draws each tab at no less than FRAME_HZ / MAX_STRIDE
 BUSY_HIGH = 0.85  # fraction of the frame period: above it, draw tabs less often
 BUSY_LOW = 0.75  # below it (projected), draw them more often again
@@ -471,12 +471,9 @@ class Session:
         show_caption = bool(self.following and self.cs.caption)
         if self.caption_md.visible != show_caption:
             self.caption_md.visible = show_caption
-        # at stride 1 a flush sends each frame at once (viser's own windows cap near 56 Hz);
-        # a busy lab draws each tab at 30 Hz or less and lets viser's window timer send it
-        flush = self.lab.stride == 1
         if self._slow_due:
             self._slow_due = False
-            self.draw(now, slow=True, flush=flush)
+            self.draw(now, slow=True)
             return
         if (
             run.version == self._drawn_version
@@ -484,9 +481,9 @@ class Session:
             and not (self.view.plots_waiting and now - self._last_readout_time >= SLOW_PERIOD)
         ):
             return
-        self.draw(now, flush=flush)
+        self.draw(now)
 
-    def draw(self, now: float, slow: bool | None = None, flush: bool = True) -> None:
+    def draw(self, now: float, slow: bool | None = None) -> None:
         """Send this tab one frame: the lesson's draw, and on slow frames readouts and charts.
 
         Called by the sim loop every frame, and at once from a slider callback so a change is
@@ -521,8 +518,7 @@ class Session:
                     self._last_readout_time = now
                     self._show_readouts(readouts)
                     self._update_status()
-            if flush:
-                self.client.flush()
+            self.client.flush()
             self._drawn_version = version
             self.frames += 1
 
