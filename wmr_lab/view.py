@@ -217,6 +217,18 @@ def set_pose(handle: Any, x: float, y: float, yaw: float, z: float = 0.0) -> Non
     handle.wxyz = quat_yaw(float(yaw))
 
 
+def _segments_f32(xy: np.ndarray, z: float) -> np.ndarray:
+    """(N, 2) points → (N-1, 2, 3) float32 segments at height z, as viser takes them (built in
+    place: this runs per frame); one point gives one degenerate segment."""
+    if len(xy) < 2:
+        return polyline_segments(xy, z).astype(np.float32)
+    seg = np.empty((len(xy) - 1, 2, 3), dtype=np.float32)
+    seg[:, 0, :2] = xy[:-1]
+    seg[:, 1, :2] = xy[1:]
+    seg[:, :, 2] = z
+    return seg
+
+
 def polyline_segments(xy: np.ndarray, z: float = 0.01) -> np.ndarray:
     """(N, 2) points → (N-1, 2, 3) segments at height z (at least one degenerate segment)."""
     xy = np.asarray(xy, dtype=float)
@@ -245,14 +257,7 @@ def set_polyline(handle: Any, xy: np.ndarray, z: float = 0.01, max_points: int =
     if len(xy) > max_points:
         idx = np.linspace(0, len(xy) - 1, max_points).astype(int)
         xy = xy[idx]
-    if len(xy) < 2:
-        handle.points = polyline_segments(xy, z).astype(np.float32)
-        return
-    seg = np.empty((len(xy) - 1, 2, 3), dtype=np.float32)
-    seg[:, 0, :2] = xy[:-1]
-    seg[:, 1, :2] = xy[1:]
-    seg[:, :, 2] = z
-    handle.points = seg
+    handle.points = _segments_f32(xy, z)
 
 
 class Trail:
@@ -327,14 +332,9 @@ class Trail:
 
     def _send(self, i: int, xy: np.ndarray, a: int, b: int, start: int) -> None:
         pts = xy[a - start : b - start, :2]
-        if len(pts) < 2:  # one point: a degenerate segment
-            pts = np.concatenate([pts, pts]) if len(pts) else np.zeros((2, 2))
         if self.wrap is not None:
             pts = (pts + self.wrap) % (2 * self.wrap) - self.wrap
-        seg = np.empty((len(pts) - 1, 2, 3), dtype=np.float32)
-        seg[:, 0, :2] = pts[:-1]
-        seg[:, 1, :2] = pts[1:]
-        seg[:, :, 2] = self.z
+        seg = _segments_f32(pts, self.z)
         if self.max_jump is not None:
             d = seg[:, 1, :2] - seg[:, 0, :2]
             jump = np.einsum("ij,ij->i", d, d) > self.max_jump**2
