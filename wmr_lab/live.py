@@ -20,6 +20,7 @@ import math
 import socket
 import threading
 import time
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -170,6 +171,8 @@ def _slider_value(param: Param, value: float) -> float:
 class Session:
     """One browser tab's private lesson session."""
 
+    alive: weakref.WeakSet[Session] = weakref.WeakSet()  # every Session not yet freed (leak checks)
+
     def __init__(self, lab: Lab, lesson: Lesson, client: Any) -> None:
         self.lab = lab
         self.lesson = lesson
@@ -193,6 +196,7 @@ class Session:
         self._slow_due = False  # readouts and charts owed after a scene-only draw
         self.inputs: dict[str, Any] = {}
         self._build()
+        Session.alive.add(self)
 
     # --- which session this tab shows ---------------------------------------------------
     @property

@@ -221,13 +221,17 @@ def thread_names() -> dict[str, int]:
 
 def live_sessions(lab: Any = None) -> int:
     """Session objects of ``lab`` (any lab if None) still alive in the process, after a full
-    collection (other labs in the same process, e.g. a test suite's, are not counted)."""
+    collection (other labs in the same process, e.g. a test suite's, are not counted).
+
+    Counted through ``Session.alive`` (a WeakSet), not ``gc.get_objects()``: walking every
+    object from this thread while viser's thread builds a tuple from a generator can hand out
+    that half-built tuple, and CPython then fails the build with "SystemError: bad argument
+    to internal function", killing that client's connection (seen once in a soak run).
+    """
     from wmr_lab.live import Session
 
     gc.collect()
-    return sum(
-        1 for o in gc.get_objects() if isinstance(o, Session) and (lab is None or o.lab is lab)
-    )
+    return sum(1 for o in list(Session.alive) if lab is None or o.lab is lab)
 
 
 async def wait_until(pred: Callable[[], bool], timeout: float, poll: float = 0.02) -> bool:
