@@ -64,9 +64,8 @@ from typing import Any
 
 import numpy as np
 
-from wmr_lab import kinematics as kin
 from wmr_lab import view as v
-from wmr_lab.lesson import (
+from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
@@ -77,7 +76,8 @@ from wmr_lab.lesson import (
     degrees_readout,
     number,
 )
-from wmr_lab.runner import run_lesson
+from wmr_lab.lab.runner import run_lesson
+from wmr_lab.physics import kinematics as kin
 
 WHEEL_RADIUS = 0.2  # m
 WHEEL_WIDTH = 0.1  # m

@@ -62,9 +62,8 @@ from typing import Any
 
 import numpy as np
 
-from wmr_lab import kinematics as kin
 from wmr_lab import view as v
-from wmr_lab.lesson import (
+from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
@@ -75,6 +74,7 @@ from wmr_lab.lesson import (
     choice,
     number,
 )
+from wmr_lab.physics import kinematics as kin
 
 WHEEL_RADIUS = 0.2  # m, every wheel
 WHEEL_WIDTH = 0.08  # m

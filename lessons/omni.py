@@ -80,9 +80,8 @@ from typing import Any
 
 import numpy as np
 
-from wmr_lab import omni
 from wmr_lab import view as v
-from wmr_lab.lesson import (
+from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
@@ -96,6 +95,7 @@ from wmr_lab.lesson import (
     number,
     toggle,
 )
+from wmr_lab.physics import omni
 
 THREE = "three-omni"
 MECANUM = "mecanum"

@@ -68,9 +68,8 @@ from typing import Any
 
 import numpy as np
 
-from wmr_lab import kinematics as kin
 from wmr_lab import view as v
-from wmr_lab.lesson import (
+from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
@@ -81,6 +80,7 @@ from wmr_lab.lesson import (
     degrees_readout,
     number,
 )
+from wmr_lab.physics import kinematics as kin
 
 RADIUS = 0.3  # m, disk radius (only for the rolling angle and the picture)
 WIDTH = 0.06  # m

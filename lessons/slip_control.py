@@ -80,19 +80,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from wmr_lab import reproduce
 from wmr_lab import view as v
-from wmr_lab.control import (
-    KI_DEFAULT,
-    KP_DEFAULT,
-    KV_DEFAULT,
-    Circle,
-    FigureEight,
-    ModelBasedController,
-    PIDController,
-    Ramp,
-)
-from wmr_lab.lesson import (
+from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
@@ -103,11 +92,22 @@ from wmr_lab.lesson import (
     choice,
     number,
 )
-from wmr_lab.omni import three_wheel_geometry, world_to_body
-from wmr_lab.platform import (
+from wmr_lab.physics import reproduce
+from wmr_lab.physics.control import (
+    KI_DEFAULT,
+    KP_DEFAULT,
+    KV_DEFAULT,
+    Circle,
+    FigureEight,
+    ModelBasedController,
+    PIDController,
+    Ramp,
+)
+from wmr_lab.physics.omni import three_wheel_geometry, world_to_body
+from wmr_lab.physics.platform import (
     STATE_NAMES as PLANT_NAMES,
 )
-from wmr_lab.platform import (
+from wmr_lab.physics.platform import (
     PlatformParams,
     ideal_rhs,
     ideal_step,
@@ -116,7 +116,7 @@ from wmr_lab.platform import (
     slip_ratios,
     traction_limit,
 )
-from wmr_lab.slip import scalable
+from wmr_lab.physics.slip import scalable
 
 CONTROLLERS = ("model-based", "PID")
 TRAJECTORIES = ("circle", "ramp", "figure-eight")
@@ -528,7 +528,7 @@ def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
 
 # --------------------------------------------------------------------------- paper figures
 def paper_markdown(results: dict) -> str:
-    """Markdown of :func:`wmr_lab.reproduce.run` results: the paper's cases beside the lecture's
+    """Markdown of :func:`wmr_lab.physics.reproduce.run` results: the paper's cases beside the lecture's
     numbers, the traction limits and the modelling assumptions."""
     by = {c["name"]: c for c in results["cases"]}
     mus = reproduce.MU_PEAKS
@@ -574,7 +574,7 @@ def paper_markdown(results: dict) -> str:
 
 
 def paper_table() -> str:
-    """Run the published cases now (:func:`wmr_lab.reproduce.run`, a few seconds) and return
+    """Run the published cases now (:func:`wmr_lab.physics.reproduce.run`, a few seconds) and return
     the Markdown table the lesson shows."""
     return paper_markdown(reproduce.run())
 
@@ -694,7 +694,7 @@ def build(view: Any, p: Params) -> dict[str, Any]:
             "Paper figures", hint="Rerun the published cases now (about ten seconds)"
         )
         md = gui.add_markdown(
-            "Press **Paper figures** to rerun the published cases (wmr_lab.reproduce) and "
+            "Press **Paper figures** to rerun the published cases (wmr_lab.physics.reproduce) and "
             "compare their maximum errors with the lecture's."
         )
 
@@ -766,7 +766,7 @@ def _max_radial(traj: Trajectory) -> float:
 
 
 def _rerun(traj: Trajectory, **updates: Any) -> Trajectory:
-    from wmr_lab.runner import run_lesson  # the same headless runner the check uses
+    from wmr_lab.lab.runner import run_lesson  # the same headless runner the check uses
 
     duration = float(traj.t[-1] - traj.t[0])
     return run_lesson(LESSON, {**traj.params.as_dict(), **updates}, duration)

@@ -92,7 +92,7 @@ from typing import Any
 import numpy as np
 
 from wmr_lab import view as v
-from wmr_lab.lesson import (
+from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
@@ -104,13 +104,13 @@ from wmr_lab.lesson import (
     number,
     toggle,
 )
-from wmr_lab.slip import (
+from wmr_lab.physics.slip import (
     SURFACES,
     brentq,  # scipy loaded on first use
     burckhardt,
     scalable,
 )
-from wmr_lab.wheel import (
+from wmr_lab.physics.wheel import (
     G,
     WheelParams,
     max_steady_torque,
@@ -245,7 +245,7 @@ _GRID = np.concatenate([np.linspace(0.0, 0.999, 1500), 1.0 - np.logspace(-3, -10
 
 @functools.lru_cache(maxsize=4096)
 def _roots(wp: WheelParams, curve, tau: float) -> tuple[float, ...]:
-    """All roots of T(lambda) = tau on [0, 1), ascending (T = wmr_lab.wheel.steady_torque)."""
+    """All roots of T(lambda) = tau on [0, 1), ascending (T = wmr_lab.physics.wheel.steady_torque)."""
     t = steady_torque(_GRID, wp, curve) - tau
     idx = np.nonzero(np.diff(np.signbit(t)))[0]
     out = []
@@ -694,7 +694,7 @@ def _check_brake(traj: Trajectory) -> CheckResult:
 
 def run_lesson_fn(p: Params, duration: float) -> Trajectory:
     """A comparison run of this lesson (used inside checks)."""
-    from wmr_lab.runner import run_lesson
+    from wmr_lab.lab.runner import run_lesson
 
     return run_lesson(LESSON, dict(p), duration)
 

@@ -11,7 +11,7 @@ trailer's wheels roll without side slip, like the disk of slide 10; that gives i
 
   dψ₁/dt = (v sin θ − a dψ₀/dt cos θ) / L_t,  hitch angle θ = ψ₀ − ψ₁
 
-(wmr_lab.kinematics.trailer_rates, integrated with RK4).
+(wmr_lab.physics.kinematics.trailer_rates, integrated with RK4).
 
 ## Non-minimum phase (slide 14)
 
@@ -27,7 +27,7 @@ without a wrong-way phase; with the hitch ahead (a < 0) it swings left with the 
 The plot shows the trailer axle's lateral displacement (the world Y axis, which is the initial
 heading frame: the rig starts aligned along X) right after the steering step, and the
 readouts give the wrong-way dip's size and how long it lasts, both predicted
-(wmr_lab.kinematics.trailer_wrong_way, a fine-step simulation) and measured from this run.
+(wmr_lab.physics.kinematics.trailer_wrong_way, a fine-step simulation) and measured from this run.
 It is small (centimetres) because it grows only like t² while the tractor's own turn soon
 dominates: raise a, shorten L_t or steer harder to see it grow.
 
@@ -35,7 +35,7 @@ dominates: raise a, shorten L_t or steer harder to see it grow.
 
 With v < 0 the trailer's heading equation is unstable: the hitch angle grows. The driver can
 only steer up to the steering lock; beyond the **jackknife angle** θ_jk even full lock cannot
-stop θ from growing (wmr_lab.kinematics.jackknife_angle):
+stop θ from growing (wmr_lab.physics.kinematics.jackknife_angle):
 
   θ_jk = atan(a k) + asin(L_t k / √(1 + a² k²)),  k = tan(φ_lock) / l
 
@@ -62,9 +62,8 @@ from typing import Any
 
 import numpy as np
 
-from wmr_lab import kinematics as kin
 from wmr_lab import view as v
-from wmr_lab.lesson import (
+from wmr_lab.lab.lesson import (
     Check,
     CheckResult,
     Lesson,
@@ -75,6 +74,7 @@ from wmr_lab.lesson import (
     degrees_readout,
     number,
 )
+from wmr_lab.physics import kinematics as kin
 
 HITCH_LIMIT = math.radians(90)  # |θ| at which the trailer would hit the tractor: stop
 WHEEL_RADIUS = 0.45  # m (picture only)
@@ -496,7 +496,7 @@ def _lateral_after_onset(traj: Trajectory) -> np.ndarray:
 
 
 def _check_wrong_way(traj: Trajectory) -> CheckResult:
-    from wmr_lab.runner import run_lesson
+    from wmr_lab.lab.runner import run_lesson
 
     p = traj.params
     lat = _lateral_after_onset(traj)
@@ -523,7 +523,7 @@ def _check_wrong_way(traj: Trajectory) -> CheckResult:
 
 
 def _check_no_wrong_way(traj: Trajectory) -> CheckResult:
-    from wmr_lab.runner import run_lesson
+    from wmr_lab.lab.runner import run_lesson
 
     p = traj.params
     ahead = run_lesson(LESSON, {**p.as_dict(), "hitch_offset": -0.5}, 3.0)

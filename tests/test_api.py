@@ -1,7 +1,7 @@
 """The FastAPI app: the index page works offline, the lesson API answers with the declared specs.
 
 Two apps: ``create_app(None)`` (no viewers; ``viewer_url`` is null) and ``create_app(lab)`` with a
-real :class:`wmr_lab.live.Lab` on OS-assigned free ports, started and stopped by the app's
+real :class:`wmr_lab.serve.live.Lab` on OS-assigned free ports, started and stopped by the app's
 lifespan (the ports are free again afterwards).
 """
 
@@ -14,9 +14,9 @@ from html.parser import HTMLParser
 import pytest
 from fastapi.testclient import TestClient
 
-from wmr_lab import registry
-from wmr_lab.live import Lab
-from wmr_lab.web import create_app
+from wmr_lab.lab import registry
+from wmr_lab.serve.live import Lab
+from wmr_lab.serve.web import create_app
 
 LESSONS = registry.all_lessons()
 IDS = [lesson.id for lesson in LESSONS]

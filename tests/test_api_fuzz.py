@@ -5,7 +5,7 @@ from __future__ import annotations
 import schemathesis
 from hypothesis import HealthCheck, settings
 
-from wmr_lab.web import create_app
+from wmr_lab.serve.web import create_app
 
 app = create_app(None)
 schema = schemathesis.openapi.from_asgi("/openapi.json", app)

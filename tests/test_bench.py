@@ -1,4 +1,4 @@
-"""Smoke test of the benchmark (wmr_lab.bench) at tiny sizes: no timing is asserted."""
+"""Smoke test of the benchmark (wmr_lab.tools.bench) at tiny sizes: no timing is asserted."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import msgspec.msgpack
 import numpy as np
 import zstandard
 
-from wmr_lab import bench
-from wmr_lab import kinematics as kin
+from wmr_lab.physics import kinematics as kin
+from wmr_lab.tools import bench
 
 
 def _euler_reference(v: float, gamma: float, wheelbase: float, n: int, dt: float) -> np.ndarray:

@@ -13,8 +13,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import wmr_lab
-from wmr_lab import registry
-from wmr_lab.web import create_app
+from wmr_lab.lab import registry
+from wmr_lab.serve.web import create_app
 
 LESSON_IDS = registry.lesson_ids()
 

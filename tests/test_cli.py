@@ -24,7 +24,8 @@ from pathlib import Path
 
 import pytest
 
-from wmr_lab import cli, registry
+from wmr_lab import cli
+from wmr_lab.lab import registry
 
 REPO = Path(__file__).resolve().parent.parent
 LESSONS = registry.all_lessons()

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wmr_lab.control import (
+from wmr_lab.physics.control import (
     KV_DEFAULT,
     Circle,
     FigureEight,
@@ -20,7 +20,7 @@ from wmr_lab.control import (
     pid_ramp_error_linear,
     simulate,
 )
-from wmr_lab.platform import PlatformParams
+from wmr_lab.physics.platform import PlatformParams
 
 P = PlatformParams()
 

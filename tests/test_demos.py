@@ -7,10 +7,10 @@ import time
 import pytest
 from fastapi.testclient import TestClient
 
-from wmr_lab import demo as demos
-from wmr_lab import registry
 from wmr_lab.cli import main
-from wmr_lab.web import create_app
+from wmr_lab.lab import demo as demos
+from wmr_lab.lab import registry
+from wmr_lab.serve.web import create_app
 
 DEMOS = demos.registered()
 

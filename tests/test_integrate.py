@@ -1,4 +1,4 @@
-"""Tests for wmr_lab.integrate: observed order against tight references, stiff behaviour."""
+"""Tests for wmr_lab.physics.integrate: observed order against tight references, stiff behaviour."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from wmr_lab.integrate import (
+from wmr_lab.physics.integrate import (
     euler_step,
     integrate_fixed,
     integrate_reference,
@@ -15,8 +15,8 @@ from wmr_lab.integrate import (
     numerical_jacobian,
     rk4_step,
 )
-from wmr_lab.slip import burckhardt
-from wmr_lab.wheel import WheelParams, wheel_jacobian, wheel_rhs
+from wmr_lab.physics.slip import burckhardt
+from wmr_lab.physics.wheel import WheelParams, wheel_jacobian, wheel_rhs
 
 
 # a smooth nonlinear test problem: damped pendulum theta'' = -(g/l) sin(theta) - c theta'

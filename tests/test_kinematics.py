@@ -1,4 +1,4 @@
-"""Tests of wmr_lab.kinematics (slides 10-14) against independent derivations."""
+"""Tests of wmr_lab.physics.kinematics (slides 10-14) against independent derivations."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, minimize_scalar
 
-from wmr_lab import kinematics as km
-from wmr_lab.kinematics import TrailerParams
+from wmr_lab.physics import kinematics as km
+from wmr_lab.physics.kinematics import TrailerParams
 
 HP = math.pi / 2
 FAST = settings(max_examples=80, deadline=None)

@@ -18,11 +18,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wmr_lab import registry
-from wmr_lab.checks import run_check
-from wmr_lab.lesson import Lesson, Param, Params
-from wmr_lab.live import ViewContext
-from wmr_lab.runner import LessonRun, run_lesson
+from wmr_lab.lab import registry
+from wmr_lab.lab.checks import run_check
+from wmr_lab.lab.lesson import Lesson, Param, Params
+from wmr_lab.lab.runner import LessonRun, run_lesson
+from wmr_lab.serve.live import ViewContext
 
 LESSONS = registry.all_lessons()
 IDS = [lesson.id for lesson in LESSONS]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from wmr_lab import live
+from wmr_lab.serve import live
 
 
 class FakeGui:

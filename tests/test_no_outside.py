@@ -18,8 +18,8 @@ import urllib.request
 
 import pytest
 
-from wmr_lab import registry
-from wmr_lab.soak import SyntheticClient, free_port, run_coroutine
+from wmr_lab.lab import registry
+from wmr_lab.tools.soak import SyntheticClient, free_port, run_coroutine
 
 
 def _is_loopback(address) -> bool:
@@ -64,8 +64,8 @@ def test_detector_sees_an_outside_connection(outside: list) -> None:
 def test_the_lab_connects_to_nothing_outside(outside: list) -> None:
     import uvicorn
 
-    from wmr_lab.live import Lab
-    from wmr_lab.web import create_app
+    from wmr_lab.serve.live import Lab
+    from wmr_lab.serve.web import create_app
 
     lesson = registry.get("icr")
     api_port, viser_port = free_port(), free_port()

@@ -1,4 +1,4 @@
-"""Tests for wmr_lab.omni (slides 15-16): independent derivations, non-trivial values."""
+"""Tests for wmr_lab.physics.omni (slides 15-16): independent derivations, non-trivial values."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import wmr_lab
 from wmr_lab import SingularConfigurationError
-from wmr_lab.omni import (
+from wmr_lab.physics.omni import (
     body_to_world,
     body_velocity,
     mecanum_geometry,

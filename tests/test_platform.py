@@ -1,4 +1,4 @@
-"""Tests for the three-omni-wheel slip model (wmr_lab.platform, slides 20-22)."""
+"""Tests for the three-omni-wheel slip model (wmr_lab.physics.platform, slides 20-22)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,12 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import linprog
 
 from wmr_lab import SingularConfigurationError
-from wmr_lab.integrate import integrate_reference, linear_implicit_euler_step, numerical_jacobian
-from wmr_lab.platform import (
+from wmr_lab.physics.integrate import (
+    integrate_reference,
+    linear_implicit_euler_step,
+    numerical_jacobian,
+)
+from wmr_lab.physics.platform import (
     IOMEGA,
     ITHETA_DOT,
     STATE_NAMES,
@@ -31,7 +35,7 @@ from wmr_lab.platform import (
     traction_limit,
     wheel_forces,
 )
-from wmr_lab.slip import (
+from wmr_lab.physics.slip import (
     Pacejka,
     burckhardt,
     scalable,
@@ -621,7 +625,7 @@ class _LinearCurve:
 
 
 def test_batch_step_singular_rows_use_scalar_fallback(monkeypatch):
-    import wmr_lab.platform as plat
+    import wmr_lab.physics.platform as plat
 
     # wheel 1: theta_dot = 2, v_1 = 0.1 -> lambda = 0.5, dlam/dtheta_dot = 0.25, so with
     # N = 100, dmu = c: D_1 = 1 + dt r N c 0.25 / I_w = 0 for c = -I_w / (dt r N 0.25) = -8
@@ -650,7 +654,7 @@ def test_batch_step_singular_rows_use_scalar_fallback(monkeypatch):
 
 
 def test_batch_step_no_fallback_for_ordinary_rows(monkeypatch):
-    import wmr_lab.platform as plat
+    import wmr_lab.physics.platform as plat
 
     def boom(*a):
         raise AssertionError("scalar fallback used for a regular row")

@@ -32,12 +32,12 @@ from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from wmr_lab import kinematics as kin
-from wmr_lab import registry
-from wmr_lab.lesson import Lesson, Param, Params
-from wmr_lab.runner import LessonRun, SimulationError
-from wmr_lab.soak import run_coroutine
-from wmr_lab.web import create_app
+from wmr_lab.lab import registry
+from wmr_lab.lab.lesson import Lesson, Param, Params
+from wmr_lab.lab.runner import LessonRun, SimulationError
+from wmr_lab.physics import kinematics as kin
+from wmr_lab.serve.web import create_app
+from wmr_lab.tools.soak import run_coroutine
 
 LESSONS = registry.all_lessons()
 IDS = [lesson.id for lesson in LESSONS]
@@ -499,8 +499,8 @@ def test_a_failing_step_pauses_with_a_message_and_reset_recovers(lesson_id: str,
 def test_faults_in_a_live_lab_stay_in_their_session(ports: Any) -> None:
     """Two tabs in one lab: the faulty lesson's tab pauses and shows the error, the other
     lesson's tab keeps advancing and streaming; Reset in the faulty tab recovers it."""
-    from wmr_lab.live import Lab
-    from wmr_lab.soak import SyntheticClient, wait_until
+    from wmr_lab.serve.live import Lab
+    from wmr_lab.tools.soak import SyntheticClient, wait_until
 
     good_lesson = LESSONS[0]
     bad_lesson = faulty_lesson(good_lesson, "RuntimeError", after=30)

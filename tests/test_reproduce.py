@@ -1,4 +1,4 @@
-"""Tests for the reproduction of slides 22-24 (wmr_lab.reproduce)."""
+"""Tests for the reproduction of slides 22-24 (wmr_lab.physics.reproduce)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from wmr_lab.reproduce import ASSUMPTIONS, MU_PEAKS, main
+from wmr_lab.physics.reproduce import ASSUMPTIONS, MU_PEAKS, main
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +93,7 @@ def test_damping_reported(results):
 
 def test_table_printed(results, capsys):
     # the fixture already ran main(); run the formatter on the stored results
-    from wmr_lab.reproduce import format_table
+    from wmr_lab.physics.reproduce import format_table
 
     text = format_table(results)
     assert "pid_line_mu0.8" in text and "traction limit" in text and "paper" in text

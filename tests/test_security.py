@@ -15,7 +15,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from wmr_lab.cli import _network_mode
-from wmr_lab.web import create_app
+from wmr_lab.serve.web import create_app
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -113,7 +113,7 @@ def test_bodies_are_bounded(local) -> None:
 def test_write_rate_is_bounded() -> None:
     from fastapi import FastAPI
 
-    from wmr_lab.guard import Guard
+    from wmr_lab.serve.guard import Guard
 
     app = FastAPI()
 

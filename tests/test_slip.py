@@ -1,4 +1,4 @@
-"""Tests for wmr_lab.slip: slip ratio (slide 17) and adhesion curves (slide 19)."""
+"""Tests for wmr_lab.physics.slip: slip ratio (slide 17) and adhesion curves (slide 19)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wmr_lab.slip import (
+from wmr_lab.physics.slip import (
     SURFACES,
     Burckhardt,
     Pacejka,

@@ -1,6 +1,6 @@
 """Soak: synthetic websocket clients connect and disconnect in waves while others stay.
 
-Runs :func:`wmr_lab.soak.run_soak` (the same code as ``python -m wmr_lab.soak``) against an
+Runs :func:`wmr_lab.tools.soak.run_soak` (the same code as ``python -m wmr_lab.tools.soak``) against an
 in-process lab. Default: 3 long-lived clients and 200 more in waves of 20; scale with
 ``WMR_SOAK_CLIENTS``. Asserted: every wave client got a session, sessions back to the
 long-lived ones exactly (in the lab, in viser and as live objects), threads back within viser's
@@ -15,7 +15,7 @@ import os
 
 import pytest
 
-from wmr_lab.soak import run_soak
+from wmr_lab.tools.soak import run_soak
 
 CLIENTS = int(os.environ.get("WMR_SOAK_CLIENTS", "200"))
 WAVE = 20

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from wmr_lab import view as v
-from wmr_lab.runner import History
+from wmr_lab.lab.runner import History
 
 
 class Node:

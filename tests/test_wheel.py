@@ -1,4 +1,4 @@
-"""Tests for wmr_lab.wheel: single-wheel dynamics with slip (slide 18)."""
+"""Tests for wmr_lab.physics.wheel: single-wheel dynamics with slip (slide 18)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from wmr_lab.integrate import integrate_reference, numerical_jacobian
-from wmr_lab.slip import burckhardt, scalable
-from wmr_lab.wheel import (
+from wmr_lab.physics.integrate import integrate_reference, numerical_jacobian
+from wmr_lab.physics.slip import burckhardt, scalable
+from wmr_lab.physics.wheel import (
     WheelParams,
     kinetic_energy,
     max_steady_torque,

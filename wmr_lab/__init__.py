@@ -21,25 +21,28 @@ from __future__ import annotations
 
 from typing import Any
 
-from wmr_lab.errors import SingularConfigurationError
+from wmr_lab import _aliases
+from wmr_lab.physics.errors import SingularConfigurationError
+
+_aliases.install()
 
 __all__ = ["SingularConfigurationError", "__version__", "lesson_ids", "open_lesson"]
 __version__ = "0.1.0"
 
 
 def open_lesson(lesson_id: str, **params: Any):
-    """A headless :class:`wmr_lab.runner.LessonRun` of a lesson, optionally with parameters.
+    """A headless :class:`wmr_lab.lab.runner.LessonRun` of a lesson, optionally with parameters.
 
     Unknown names and out-of-range values raise ``ValueError`` naming the parameter, the value
     and its allowed range. Angles are radians.
     """
-    from wmr_lab.runner import LessonRun
+    from wmr_lab.lab.runner import LessonRun
 
     return LessonRun(lesson_id, params or None)
 
 
 def lesson_ids() -> list[str]:
     """The registered lesson ids, in index order."""
-    from wmr_lab import registry
+    from wmr_lab.lab import registry
 
     return registry.lesson_ids()

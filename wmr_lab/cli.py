@@ -29,7 +29,7 @@ def _network_mode(host: str) -> bool:
 
 
 def serve(argv: list[str]) -> int:
-    from wmr_lab import registry
+    from wmr_lab.lab import registry
 
     parser = argparse.ArgumentParser(prog="wmr-lab serve", description="Serve WMR Lab locally.")
     parser.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
@@ -50,8 +50,8 @@ def serve(argv: list[str]) -> int:
     t0 = time.perf_counter()
     import uvicorn
 
-    from wmr_lab.live import Lab, PortInUseError, address_is_local, port_is_free
-    from wmr_lab.web import create_app
+    from wmr_lab.serve.live import Lab, PortInUseError, address_is_local, port_is_free
+    from wmr_lab.serve.web import create_app
 
     if not address_is_local(args.host):
         print(
@@ -137,7 +137,7 @@ def serve(argv: list[str]) -> int:
 
 
 def check(argv: list[str]) -> int:
-    from wmr_lab.checks import format_table, run_checks
+    from wmr_lab.lab.checks import format_table, run_checks
 
     parser = argparse.ArgumentParser(prog="wmr-lab check", description="Run lesson checks.")
     parser.add_argument("lesson", nargs="?", default=None, help="one lesson id (default: all)")
@@ -154,13 +154,13 @@ def check(argv: list[str]) -> int:
 
 
 def reproduce(argv: list[str]) -> int:
-    from wmr_lab import reproduce as rep
+    from wmr_lab.physics import reproduce as rep
 
     return rep.main(argv)
 
 
 def demo(argv: list[str]) -> int:
-    from wmr_lab import demo as demos
+    from wmr_lab.lab import demo as demos
 
     parser = argparse.ArgumentParser(prog="wmr-lab demo", description="Run a lesson demo.")
     parser.add_argument("file", help="a demo file (e.g. lessons/demos/icr_tour.py) or a name")
@@ -197,7 +197,7 @@ def demo(argv: list[str]) -> int:
 
 
 def bench(argv: list[str]) -> int:
-    from wmr_lab import bench as benchmark
+    from wmr_lab.tools import bench as benchmark
 
     return benchmark.main(argv)
 

@@ -114,9 +114,9 @@ def start_lab(lessons: Sequence[Any] | None = None, port_range: range | None = N
     """Start Lab + uvicorn (on a background thread) on free loopback ports."""
     import uvicorn
 
-    from wmr_lab import registry
-    from wmr_lab.live import Lab
-    from wmr_lab.web import create_app
+    from wmr_lab.lab import registry
+    from wmr_lab.serve.live import Lab
+    from wmr_lab.serve.web import create_app
 
     lessons = tuple(lessons if lessons is not None else registry.all_lessons())
     first = free_block(len(lessons) + 1, within=port_range)
@@ -324,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=3.0, help="let the lesson run first")
     args = parser.parse_args(argv)
 
-    from wmr_lab import registry
+    from wmr_lab.lab import registry
 
     ids = registry.lesson_ids()
     if args.lesson != "index" and args.lesson not in ids:

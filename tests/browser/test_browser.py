@@ -23,9 +23,9 @@ import numpy as np
 import pytest
 import screenshot as tools
 
-from wmr_lab import registry
-from wmr_lab.lesson import Lesson, Param, Params
-from wmr_lab.runner import LessonRun
+from wmr_lab.lab import registry
+from wmr_lab.lab.lesson import Lesson, Param, Params
+from wmr_lab.lab.runner import LessonRun
 
 pytestmark = pytest.mark.browser
 
@@ -201,7 +201,7 @@ class _ProbeScene:
 def scene_changes(lesson: Lesson, a: Params, b: Params) -> bool:
     """Does ``draw`` put anything different into the 3D scene for params ``b`` than for ``a``
     (same state: the simulation is paused)? Decided headless, with a recording fake scene."""
-    from wmr_lab.live import ViewContext
+    from wmr_lab.serve.live import ViewContext
 
     log: dict = {}
     view = ViewContext(scene=_ProbeScene(log), gui=_ProbeScene(None))

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import ackermann as ak
-from wmr_lab.runner import LessonRun, run_lesson
+from wmr_lab.lab.runner import LessonRun, run_lesson
 
 L = ak.LESSON
 

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import icr
-from wmr_lab.runner import LessonRun, run_lesson
+from wmr_lab.lab.runner import LessonRun, run_lesson
 
 L = icr.LESSON
 R_W = icr.WHEEL_RADIUS

@@ -14,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import omni as lesson
-from wmr_lab.lesson import Params
-from wmr_lab.runner import LessonRun, run_lesson
+from wmr_lab.lab.lesson import Params
+from wmr_lab.lab.runner import LessonRun, run_lesson
 
 LESSON = lesson.LESSON
 BETA = np.radians([0.0, 120.0, 240.0])

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import rolling_disk as rd
-from wmr_lab.runner import History, LessonRun, run_lesson
+from wmr_lab.lab.runner import History, LessonRun, run_lesson
 
 L = rd.LESSON
 

@@ -11,10 +11,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from lessons import slip_control as sc
-from wmr_lab import reproduce
-from wmr_lab.control import Circle, PIDController, simulate
-from wmr_lab.platform import PlatformParams
-from wmr_lab.runner import LessonRun, run_lesson
+from wmr_lab.lab.runner import LessonRun, run_lesson
+from wmr_lab.physics import reproduce
+from wmr_lab.physics.control import Circle, PIDController, simulate
+from wmr_lab.physics.platform import PlatformParams
 
 L = sc.LESSON
 G = 9.81

@@ -14,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import slip_curve as sc
-from wmr_lab.runner import LessonRun, run_lesson
-from wmr_lab.slip import BURCKHARDT_TABLE
+from wmr_lab.lab.runner import LessonRun, run_lesson
+from wmr_lab.physics.slip import BURCKHARDT_TABLE
 
 LESSON = sc.LESSON
 G = 9.81

@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import trailer as tr
-from wmr_lab import kinematics as kin
-from wmr_lab.runner import History, LessonRun, run_lesson
+from wmr_lab.lab.runner import History, LessonRun, run_lesson
+from wmr_lab.physics import kinematics as kin
 
 L = tr.LESSON
 GEOM = {"hitch_offset": 0.7, "wheelbase": 2.2, "trailer_length": 3.1}

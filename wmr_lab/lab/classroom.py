@@ -1,7 +1,7 @@
 """Class sessions: the one session per lesson that the HTTP API, demos and the presenter drive.
 
 Each browser tab has a private session (``live.Session``). Each lesson also has one
-:class:`ClassSession`, a :class:`~wmr_lab.runner.LessonRun` plus a caption and a presenter flag.
+:class:`ClassSession`, a :class:`~wmr_lab.lab.runner.LessonRun` plus a caption and a presenter flag.
 A tab shows the class session while it *follows* the class: always while presenter mode is on
 (until its student breaks away, and again after "Rejoin"), or when its student ticks
 "Follow the class". The sim loop steps every class session once per frame, so an HTTP change
@@ -16,9 +16,9 @@ import threading
 import time
 from collections.abc import Sequence
 
-from wmr_lab import registry
-from wmr_lab.lesson import Lesson
-from wmr_lab.runner import LIVE_RECORD_DT, LessonRun
+from wmr_lab.lab import registry
+from wmr_lab.lab.lesson import Lesson
+from wmr_lab.lab.runner import LIVE_RECORD_DT, LessonRun
 
 
 class ClassSession:

@@ -42,7 +42,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, Protocol
 
-from wmr_lab.runner import LessonRun
+from wmr_lab.lab.runner import LessonRun
 
 
 class DemoStopped(Exception):

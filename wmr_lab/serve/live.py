@@ -2,7 +2,7 @@
 
 viser 1.1.1 gives the server no public way to read a page's URL, so each lesson runs its own
 ``ViserServer`` (lesson k, 0-based in index order, on ``viser_port + k``). Each tab that connects
-gets a :class:`Session`: its own :class:`~wmr_lab.runner.LessonRun` (parameters, state,
+gets a :class:`Session`: its own :class:`~wmr_lab.lab.runner.LessonRun` (parameters, state,
 history), its own GUI (``client.gui``) and scene (``client.scene``), so two students never fight
 over a slider. One sim thread steps every session at the lesson's fixed dt (independent of the
 frame rate, capped catch-up) and, per frame and per tab, applies the lesson's ``draw`` and the
@@ -22,16 +22,16 @@ import threading
 import time
 import weakref
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
-from wmr_lab import registry
 from wmr_lab import view as v
-from wmr_lab.classroom import Classroom
-from wmr_lab.lesson import Lesson, Param, ParamError
-from wmr_lab.runner import LIVE_RECORD_DT, LessonRun, SimulationError
+from wmr_lab.lab import registry
+from wmr_lab.lab.classroom import Classroom
+from wmr_lab.lab.lesson import Lesson, Param, ParamError
+from wmr_lab.lab.runner import LIVE_RECORD_DT, LessonRun, SimulationError
+from wmr_lab.view.context import ViewContext
 
-log = logging.getLogger("wmr_lab.live")
+log = logging.getLogger("wmr_lab.serve.live")
 
 FRAME_HZ = 60.0
 READOUT_HZ = 15.0  # readouts and charts (the "slow frames")
@@ -67,100 +67,6 @@ def port_is_free(host: str, port: int) -> bool:
         except OSError:
             return False
     return True
-
-
-class Plot:
-    """A uPlot chart whose new data goes out only on the tab's slow frames (READOUT_HZ).
-
-    A chart's data is the whole plotted history (5-15 KB a frame); sending it 60 times a second
-    to every tab was most of the bytes on the wire, for a chart nobody reads at 60 Hz. Data set
-    between slow frames is kept and sent on the next slow frame, so the last value always
-    arrives (the session draws a slow frame while any chart has data waiting).
-    """
-
-    def __init__(self, handle: Any, view: ViewContext) -> None:
-        self._handle = handle
-        self._view = view
-        self._pending: Any = None
-
-    @property
-    def data(self) -> Any:
-        return self._handle.data if self._pending is None else self._pending
-
-    @data.setter
-    def data(self, value: Any) -> None:
-        if self._view.slow_frame:
-            self._handle.data = value
-            self._pending = None
-        else:
-            self._pending = value
-
-    @property
-    def waiting(self) -> bool:
-        return self._pending is not None
-
-    def send(self) -> None:
-        if self._pending is not None:
-            self._handle.data, self._pending = self._pending, None
-
-    def __getattr__(self, attr: str) -> Any:
-        return getattr(self._handle, attr)
-
-
-@dataclass
-class ViewContext:
-    """What a lesson's ``build``/``draw`` get: the tab's scene and GUI, and plot helpers.
-
-    ``slow_frame`` is True on frames that also update the readouts (READOUT_HZ, and at once
-    after a change): charts send their data only then. Headless, every frame is slow.
-    """
-
-    scene: Any
-    gui: Any
-    client: Any = None
-    handles: dict[str, Any] = field(default_factory=dict)
-    slow_frame: bool = True
-    plots: list[Plot] = field(default_factory=list)
-
-    @property
-    def plots_waiting(self) -> bool:
-        return any(p.waiting for p in self.plots)
-
-    def send_plots(self) -> None:
-        for p in self.plots:
-            p.send()
-
-    def add_plot(
-        self,
-        title: str,
-        x_label: str,
-        series: Sequence[tuple[str, tuple[int, int, int]]],
-        *,
-        y_label: str = "",
-        height: int = 180,
-        y_range: tuple[float, float] | None = None,
-        x_range: tuple[float, float] | None = None,
-    ) -> Any:
-        """A uPlot line chart (x axis not time-of-day); update with ``handle.data = (x, y1, ...)``."""
-        import numpy as np
-        import viser.uplot as up
-
-        ser = [up.Series(label=x_label)]
-        for label, rgb in series:
-            ser.append(up.Series(label=label, stroke=f"rgb({rgb[0]},{rgb[1]},{rgb[2]})", width=2))
-        scales: dict[str, Any] = {"x": up.Scale(time=False, auto=x_range is None)}
-        if x_range is not None:
-            scales["x"] = up.Scale(time=False, auto=False, range=x_range)
-        if y_range is not None:
-            scales["y"] = up.Scale(auto=False, range=y_range)
-        data = tuple(np.zeros(2) for _ in range(len(series) + 1))
-        axes = (up.Axis(label=x_label), up.Axis(label=y_label))
-        handle = self.gui.add_uplot(
-            data, tuple(ser), title=title, scales=scales, axes=axes, height=height
-        )
-        plot = Plot(handle, self)
-        self.plots.append(plot)
-        return plot
 
 
 def _slider_value(param: Param, value: float) -> float:

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmr_lab._scipy import brentq, minimize_scalar
-from wmr_lab.slip import slip_ratio
+from wmr_lab.physics._scipy import brentq, minimize_scalar
+from wmr_lab.physics.slip import slip_ratio
 
 __all__ = [
     "HALF_PI",
@@ -505,7 +505,7 @@ def tricycle_slip(
     theta_dot = theta_dot_required * (1 + right_rate_detune) (relative detune, e.g. 0.05 =
     5 % fast), or at the absolute rate ``right_rate`` [rad/s] if given (then the detune is
     ignored).  Its contact point moves at v_right, so it slips longitudinally by
-    r_r theta_dot - v_right [m/s]; slip ratio as slide 17 (``wmr_lab.slip.slip_ratio``).
+    r_r theta_dot - v_right [m/s]; slip ratio as slide 17 (``wmr_lab.physics.slip.slip_ratio``).
     """
     w = tricycle_wheel_speeds(v, phi, wheelbase, track, radii)
     r_r = _radii3(radii)[2]

@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from wmr_lab.errors import SingularConfigurationError
+from wmr_lab.physics.errors import SingularConfigurationError
 
 __all__ = [
     "BETA",

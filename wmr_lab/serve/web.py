@@ -7,7 +7,7 @@ Routes (see ``/docs`` for the OpenAPI page):
 * ``GET /api/lessons``: every lesson (id, title, summary, viewer_url, params, readouts).
 * ``GET /api/lessons/{id}``: one lesson.
 * ``/api/lessons/{id}/params|readouts|state|reset|play|pause|speed|advance|actions/{a}|
-  trajectory|caption|presenter|next``: the lesson's class session (``wmr_lab.api``).
+  trajectory|caption|presenter|next``: the lesson's class session (``wmr_lab.serve.api``).
 * ``/api/demos``, ``/api/demos/{name}[/start|/step|/stop]``: registered demos.
 """
 
@@ -24,13 +24,13 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
-from wmr_lab import registry
-from wmr_lab.api import DemoRunner, make_router
-from wmr_lab.classroom import Classroom
-from wmr_lab.guard import Guard
-from wmr_lab.lesson import Lesson, Param
+from wmr_lab.lab import registry
+from wmr_lab.lab.classroom import Classroom
+from wmr_lab.lab.lesson import Lesson, Param
+from wmr_lab.serve.api import DemoRunner, make_router
+from wmr_lab.serve.guard import Guard
 
-STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 
 
 def _num(x: Any) -> Any:
@@ -95,10 +95,10 @@ def create_app(
     token: str | None = None,
     allowed_hosts: list[str] | None = None,
 ) -> FastAPI:
-    """The app. ``lab`` (a :class:`wmr_lab.live.Lab`) is started and stopped with the app.
+    """The app. ``lab`` (a :class:`wmr_lab.serve.live.Lab`) is started and stopped with the app.
 
     ``token``: required on every state-changing request (network mode). ``allowed_hosts``: the
-    ``Host`` values this lab answers to (others get 403); see :mod:`wmr_lab.guard`.
+    ``Host`` values this lab answers to (others get 403); see :mod:`wmr_lab.serve.guard`.
     """
 
     classroom_lessons = lab.lessons if lab is not None else registry.all_lessons()

@@ -1,4 +1,4 @@
-"""The performance benchmark: ``python -m wmr_lab.bench [--quick] [--json PATH]``.
+"""The performance benchmark: ``python -m wmr_lab.tools.bench [--quick] [--json PATH]``.
 
 Measures (issue 8), each figure a median with percentiles over repeated runs:
 
@@ -40,13 +40,13 @@ from typing import Any
 
 import numpy as np
 
-from wmr_lab import kinematics as kin
-from wmr_lab import omni
-from wmr_lab import platform as plat
-from wmr_lab import wheel as whl
-from wmr_lab.slip import burckhardt
+from wmr_lab.physics import kinematics as kin
+from wmr_lab.physics import omni
+from wmr_lab.physics import platform as plat
+from wmr_lab.physics import wheel as whl
+from wmr_lab.physics.slip import burckhardt
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 DT = 0.01
 HORIZON = 20.0
 PORT_RANGE = (8450, 8500)
@@ -184,7 +184,7 @@ def physics(repeats: int, n_steps: int) -> dict:
 
 def platform_live(repeats: int, horizon: float = 10.0) -> dict:
     """Platform slip dynamics at the frame period against a Radau (rtol 1e-10) reference."""
-    from wmr_lab.integrate import integrate_reference
+    from wmr_lab.physics.integrate import integrate_reference
 
     dt = 1.0 / 60.0
     n = round(horizon / dt)
@@ -222,14 +222,14 @@ def platform_live(repeats: int, horizon: float = 10.0) -> dict:
         "batched_api": (
             "platform_step_batch (see batches)"
             if hasattr(plat, "platform_step_batch")
-            else "none (wmr_lab.platform has no batched step)"
+            else "none (wmr_lab.physics.platform has no batched step)"
         ),
     }
 
 
 def lessons_rtf(repeats: int, seconds: float) -> dict:
-    from wmr_lab import registry
-    from wmr_lab.runner import LessonRun
+    from wmr_lab.lab import registry
+    from wmr_lab.lab.runner import LessonRun
 
     out = {}
     for lesson in registry.all_lessons():
@@ -449,7 +449,7 @@ def _sweep_batch(params: list[tuple[float, float, float]], horizon: float) -> np
 # --------------------------------------------------------------------------- 4/5. the live lab
 def free_ports(count: int, start: int = PORT_RANGE[0]) -> list[int]:
     """``count`` consecutive free loopback ports in the benchmark's range."""
-    from wmr_lab.live import port_is_free
+    from wmr_lab.serve.live import port_is_free
 
     for base in range(start, PORT_RANGE[1] - count + 1):
         if all(port_is_free("127.0.0.1", p) for p in range(base, base + count)):
@@ -458,7 +458,7 @@ def free_ports(count: int, start: int = PORT_RANGE[0]) -> list[int]:
 
 
 def _n_lessons() -> int:
-    from wmr_lab import registry
+    from wmr_lab.lab import registry
 
     return len(registry.all_lessons())
 
@@ -749,7 +749,8 @@ def server_side_latency(changes: int, lesson_id: str | None = None) -> dict:
 
     import viser.infra._messages as vm
 
-    from wmr_lab import live, registry
+    from wmr_lab.lab import registry
+    from wmr_lab.serve import live
 
     lessons = registry.all_lessons()
     lesson = next((x for x in lessons if x.id == lesson_id), lessons[0])
@@ -769,7 +770,7 @@ def server_side_latency(changes: int, lesson_id: str | None = None) -> dict:
     vm.Message.deserialize = classmethod(deserialize)
     try:
         lab.start()
-        code = f"from wmr_lab.bench import probe_main; probe_main({f'ws://127.0.0.1:{port}/'!r}, {label!r}, {changes})"
+        code = f"from wmr_lab.tools.bench import probe_main; probe_main({f'ws://127.0.0.1:{port}/'!r}, {label!r}, {changes})"
         out = subprocess.run(
             [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
         ).stdout
@@ -798,7 +799,7 @@ def server_side_latency(changes: int, lesson_id: str | None = None) -> dict:
 
 
 def interaction(counts: tuple[int, ...], window: float, changes: int) -> dict:
-    from wmr_lab import registry
+    from wmr_lab.lab import registry
 
     first = registry.all_lessons()[0]
     p = next(p for p in first.params if p.kind == "float")

@@ -23,7 +23,7 @@ integrated in the world frame::
 lecture has none).  Normal load per wheel: ``N_i = M_p g / 3`` (the platform's weight shared
 equally by the three wheels, centre of mass at the centre; the wheels' own weight is not
 counted) unless ``PlatformParams.normal_loads`` sets it.  The slip ratio is
-:func:`wmr_lab.slip.slip_ratio_regularised` with ``eps`` (rad/s): it only matters when both
+:func:`wmr_lab.physics.slip.slip_ratio_regularised` with ``eps`` (rad/s): it only matters when both
 ``|theta_dot|`` and ``|v/r|`` are below eps, i.e. near standstill.
 
 Ideal rolling (the model-based controller's model, slide 21): with ``theta_dot = R q_b``,
@@ -65,17 +65,17 @@ from functools import cached_property
 
 import numpy as np
 
-from wmr_lab._scipy import ConvexHull
-from wmr_lab.errors import SingularConfigurationError
-from wmr_lab.integrate import (
+from wmr_lab.physics._scipy import ConvexHull
+from wmr_lab.physics.errors import SingularConfigurationError
+from wmr_lab.physics.integrate import (
     euler_step,
     integrate_reference,
     linear_implicit_euler_step,
     rk4_step,
 )
-from wmr_lab.omni import omni_matrix, singular_geometry, three_wheel_geometry
-from wmr_lab.slip import slip_ratio_regularised_grad, slip_ratio_regularised_grad_array
-from wmr_lab.wheel import G
+from wmr_lab.physics.omni import omni_matrix, singular_geometry, three_wheel_geometry
+from wmr_lab.physics.slip import slip_ratio_regularised_grad, slip_ratio_regularised_grad_array
+from wmr_lab.physics.wheel import G
 
 __all__ = [
     "IX",
@@ -420,7 +420,7 @@ def platform_rhs(state, tau, params: PlatformParams, curve) -> np.ndarray:
 
     ``q_b' = M^-1 (r R^T F - omega Q q_b - D q_b)``, ``theta'' = I^-1 (tau - r F)``,
     ``F_i = mu(lambda_i) N_i``, pose' = (Rot(psi) (u, v), omega), theta' = theta_dot.
-    ``tau``: wheel torques [N m]; ``curve``: an adhesion curve (``wmr_lab.slip``).
+    ``tau``: wheel torques [N m]; ``curve``: an adhesion curve (``wmr_lab.physics.slip``).
     """
     yl = _state12(state).tolist()
     qd, td, _ = _dyn6(yl, _torque(tau).tolist(), params, curve, False)
@@ -432,7 +432,7 @@ def platform_jacobian(state, tau, params: PlatformParams, curve) -> np.ndarray:
     """Analytic 12 x 12 Jacobian d(platform_rhs)/d(state).
 
     Uses ``dF_i = N_i mu'(lambda_i) (dlambda/dtheta_dot dtheta_dot_i + dlambda/dv dv_i)``
-    (slip-ratio partials from :func:`wmr_lab.slip.slip_ratio_regularised_grad`, zero where
+    (slip-ratio partials from :func:`wmr_lab.physics.slip.slip_ratio_regularised_grad`, zero where
     lambda is clipped), ``dv_i = r R_i . dq_b``, the derivative of ``omega Q q_b`` and of the
     world-frame pose rates w.r.t. psi and q_b.  The Jacobian does not depend on tau.
     """
@@ -546,7 +546,7 @@ def platform_step(
 
     method: "linear_implicit_euler" (default; Rosenbrock-Euler with the analytic Jacobian,
     reduced to a 6x6 solve: the live-stepping choice), "linear_implicit_euler_full" (the
-    same step through :func:`wmr_lab.integrate.linear_implicit_euler_step` with the 12x12
+    same step through :func:`wmr_lab.physics.integrate.linear_implicit_euler_step` with the 12x12
     Jacobian; identical up to round-off, for checking), "rk4", "euler" (explicit: need
     dt << 1/|stiff eigenvalue|), "Radau"/"LSODA" (``integrate_reference`` over [0, dt] at
     rtol 1e-10; slow, for references).  Returns a new state; the input is not modified.

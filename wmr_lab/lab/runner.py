@@ -1,6 +1,6 @@
 """Run a lesson headless: the one session API that sliders, scripts, the HTTP API and tests use.
 
->>> from wmr_lab.runner import LessonRun
+>>> from wmr_lab.lab.runner import LessonRun
 >>> run = LessonRun("icr")                     # doctest: +SKIP
 >>> run.set(steer=0.3, speed=1.5)              # radians and SI units  # doctest: +SKIP
 >>> run.advance(2.0)                           # simulated seconds     # doctest: +SKIP
@@ -24,8 +24,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from wmr_lab import registry
-from wmr_lab.lesson import Lesson, ParamError, Params, ParamValue, Trajectory
+from wmr_lab.lab import registry
+from wmr_lab.lab.lesson import Lesson, ParamError, Params, ParamValue, Trajectory
 
 
 class SimulationError(RuntimeError):

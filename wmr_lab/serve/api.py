@@ -1,6 +1,6 @@
 """HTTP routes on each lesson's class session, and on demos (mounted by ``web.create_app``).
 
-All routes read or write the **class session** of a lesson (``wmr_lab.classroom``): the one the
+All routes read or write the **class session** of a lesson (``wmr_lab.lab.classroom``): the one the
 presenter and demos drive and that following tabs show. Parameters are SI units and radians.
 Validation is all-or-none: a rejected request is a 422 whose ``detail`` names the parameter and
 its range, and changes nothing. Only named validation failures are 4xx.
@@ -16,10 +16,10 @@ from fastapi import APIRouter, Body, HTTPException, Query
 from fastapi.responses import PlainTextResponse, Response
 from pydantic import BaseModel, Field
 
-from wmr_lab import demo as demos
-from wmr_lab.classroom import Classroom, ClassSession
-from wmr_lab.lesson import ParamError
-from wmr_lab.runner import SimulationError
+from wmr_lab.lab import demo as demos
+from wmr_lab.lab.classroom import Classroom, ClassSession
+from wmr_lab.lab.lesson import ParamError
+from wmr_lab.lab.runner import SimulationError
 
 
 def _clean(value: Any) -> Any:

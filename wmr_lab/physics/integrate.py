@@ -6,7 +6,7 @@ array; no function mutates its input.
 
 * :func:`euler_step` -- explicit Euler, order 1.
 * :func:`rk4_step` -- classical Runge-Kutta, order 4.  Explicit: for the stiff slip ODE near
-  lambda = 0 it needs ``dt |lambda_max| < ~2.8`` (see ``wmr_lab.wheel.stiff_eigenvalue``).
+  lambda = 0 it needs ``dt |lambda_max| < ~2.8`` (see ``wmr_lab.physics.wheel.stiff_eigenvalue``).
 * :func:`linear_implicit_euler_step` -- linearly implicit (Rosenbrock-) Euler,
   ``y+ = y + (I - dt J)^-1 dt f(y)`` with J = df/dy at y; order 1, L-stable on linear
   problems, one linear solve per step and no iteration: the choice for live stepping at
@@ -23,7 +23,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from wmr_lab._scipy import solve_ivp
+from wmr_lab.physics._scipy import solve_ivp
 
 __all__ = [
     "euler_step",

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from wmr_lab import registry
-from wmr_lab.lesson import Check, Lesson
-from wmr_lab.runner import run_lesson
+from wmr_lab.lab import registry
+from wmr_lab.lab.lesson import Check, Lesson
+from wmr_lab.lab.runner import run_lesson
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from wmr_lab._scipy import brentq
+from wmr_lab.physics._scipy import brentq
 
 __all__ = [
     "SURFACES",

@@ -2,7 +2,7 @@
 
 ``wmr-lab reproduce [--json PATH]`` runs, every time (nothing cached), the Cartesian PID on
 the straight line and the model-based controller on the 2 m circle for mu_peak = 0.8, 0.2
-and 0.08 on the slip model of :mod:`wmr_lab.platform`, prints the maximum x, y and radial
+and 0.08 on the slip model of :mod:`wmr_lab.physics.platform`, prints the maximum x, y and radial
 errors beside the paper's (about 0.5 m and 0.2 m for the PID line, about 1.7 m radial for the
 circle), and writes every case with the assumptions used as JSON.
 
@@ -14,7 +14,7 @@ line, and a check of the traction limit (the circle just below and just above th
 ``sqrt(a_max R)``).
 
 Integration: the closed loop (plant + continuously evaluated controller + PID integral) is
-solved with LSODA (``wmr_lab.integrate.integrate_reference``) at rtol 1e-6, atol 1e-8, with
+solved with LSODA (``wmr_lab.physics.integrate.integrate_reference``) at rtol 1e-6, atol 1e-8, with
 the analytic plant Jacobian; output every 0.02 s.  The fixed-step linearly implicit Euler
 with a sampled controller converges to the same numbers as dt -> 0 (tests).
 """
@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from wmr_lab.control import (
+from wmr_lab.physics.control import (
     Circle,
     ModelBasedController,
     PIDController,
@@ -37,8 +37,8 @@ from wmr_lab.control import (
     pid_damping,
     simulate,
 )
-from wmr_lab.platform import PlatformParams, traction_limit
-from wmr_lab.slip import scalable
+from wmr_lab.physics.platform import PlatformParams, traction_limit
+from wmr_lab.physics.slip import scalable
 
 __all__ = ["ASSUMPTIONS", "MU_PEAKS", "PAPER", "run", "format_table", "main"]
 
@@ -60,7 +60,7 @@ ASSUMPTIONS = {
     "normal_load": "M_p g / 3 per wheel, g = 9.81 m/s^2 (centre of mass at the centre, "
     "wheel weight not counted)",
     "curve_shape": "Burckhardt dry-asphalt shape (c1 = 1.2801, c2 = 23.99, c3 = 0.52) scaled "
-    "so its peak is mu_peak (wmr_lab.slip.scalable); lambda* = 0.170 for every mu_peak",
+    "so its peak is mu_peak (wmr_lab.physics.slip.scalable); lambda* = 0.170 for every mu_peak",
     "slip_eps": "slip-ratio regularisation eps = 0.1 rad/s (matters only near standstill)",
     "drag": "none",
     "line": "ramp x_d = v t along +X (the mirror axis of the wheel layout), y_d = 0, "

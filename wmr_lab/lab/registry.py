@@ -12,7 +12,7 @@ import functools
 import importlib
 import pkgutil
 
-from wmr_lab.lesson import Lesson
+from wmr_lab.lab.lesson import Lesson
 
 
 def file_to_id(module_name: str) -> str:

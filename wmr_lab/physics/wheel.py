@@ -8,7 +8,7 @@ Model (slide 18, with the traction law of slide 19)::
 
 State ``(x, v, theta, theta_dot)`` [m, m/s, rad, rad/s].  M is the mass the wheel carries
 (a quarter vehicle), J the wheel's spin inertia, r its radius.  ``eps`` [rad/s] regularises the
-slip ratio at standstill only (see :func:`wmr_lab.slip.slip_ratio_regularised`): it changes
+slip ratio at standstill only (see :func:`wmr_lab.physics.slip.slip_ratio_regularised`): it changes
 nothing while ``max(|theta_dot|, |v/r|) >= eps``.
 
 Drag: ``F_drag = drag * v |v|`` (quadratic, default 0).  It is *not needed* for anything here:
@@ -51,9 +51,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmr_lab._scipy import brentq
-from wmr_lab.integrate import linear_implicit_euler_step, rk4_step
-from wmr_lab.slip import slip_ratio_regularised_grad
+from wmr_lab.physics._scipy import brentq
+from wmr_lab.physics.integrate import linear_implicit_euler_step, rk4_step
+from wmr_lab.physics.slip import slip_ratio_regularised_grad
 
 __all__ = [
     "G",
@@ -212,7 +212,7 @@ def wheel_jacobian(
 
     With F = mu(lambda) N: ``dF/dv = N mu'(lambda) dlambda/dv``,
     ``dF/dtheta_dot = N mu'(lambda) dlambda/dtheta_dot`` (see
-    :func:`wmr_lab.slip.slip_ratio_regularised_grad`); rows: ``[0, 1, 0, 0]``,
+    :func:`wmr_lab.physics.slip.slip_ratio_regularised_grad`); rows: ``[0, 1, 0, 0]``,
     ``[0, (F_v - 2 drag |v|)/M, 0, F_thd/M]``, ``[0, 0, 0, 1]``,
     ``[0, -F_v r/J, 0, -F_thd r/J]`` (last row zero while the brake holds the wheel).
     The brake torque is piecewise constant and adds nothing.  tau does not enter (it only

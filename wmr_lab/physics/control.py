@@ -1,7 +1,7 @@
 """Controllers and reference trajectories for the three-omni-wheel platform (slides 21-22).
 
 Both controllers see the pose ``X = (x, y, psi)`` (world frame) and the body-frame
-velocities ``q_b = (u, v, omega)`` of :mod:`wmr_lab.platform`; the world-frame rates are
+velocities ``q_b = (u, v, omega)`` of :mod:`wmr_lab.physics.platform`; the world-frame rates are
 ``X' = (Rot(psi) (u, v), omega)``.  Errors ``e = X_d - X`` (psi error wrapped to (-pi, pi])
 and ``e' = X_d' - X'`` are formed in the WORLD frame.
 
@@ -48,9 +48,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from wmr_lab.integrate import integrate_reference
-from wmr_lab.omni import body_to_world, world_to_body
-from wmr_lab.platform import (
+from wmr_lab.physics.integrate import integrate_reference
+from wmr_lab.physics.omni import body_to_world, world_to_body
+from wmr_lab.physics.platform import (
     PlatformParams,
     ideal_rhs,
     ideal_step,
@@ -59,7 +59,7 @@ from wmr_lab.platform import (
     platform_step,
     rolling_state,
 )
-from wmr_lab.slip import scalable, slip_ratio_regularised
+from wmr_lab.physics.slip import scalable, slip_ratio_regularised
 
 __all__ = [
     "KP_DEFAULT",
@@ -239,7 +239,7 @@ class FigureEight:
 
 
 def _rot_to_body(psi: float, ax: float, ay: float) -> tuple[float, float]:
-    """World vector -> body frame, Rot(-psi) (same as :func:`wmr_lab.omni.world_to_body`,
+    """World vector -> body frame, Rot(-psi) (same as :func:`wmr_lab.physics.omni.world_to_body`,
     inlined without its argument checks for the control hot path)."""
     c, s = math.cos(psi), math.sin(psi)
     return c * ax + s * ay, -s * ax + c * ay
@@ -474,7 +474,7 @@ def simulate(
 ) -> SimResult:
     """Closed-loop simulation of a controller tracking a trajectory.
 
-    plant: "slip" (slide 20, :func:`wmr_lab.platform.platform_rhs`, curve
+    plant: "slip" (slide 20, :func:`wmr_lab.physics.platform.platform_rhs`, curve
     ``scalable(mu_peak, shape)`` unless ``curve`` is given) or "ideal" (ideal rolling).
     params: the simulated robot (default: the controller's model).
     start: "consistent" (on the reference with its velocity, wheels rolling) or "rest" (on

@@ -1,9 +1,9 @@
 """Soak test of the live lab: many synthetic websocket clients against one in-process Lab.
 
-    python -m wmr_lab.soak [--clients 200] [--wave 20] [--long-lived 3] [--lesson ID]
+    python -m wmr_lab.tools.soak [--clients 200] [--wave 20] [--long-lived 3] [--lesson ID]
                            [--json PATH]
 
-Starts a :class:`wmr_lab.live.Lab` for one lesson on a free loopback port, connects
+Starts a :class:`wmr_lab.serve.live.Lab` for one lesson on a free loopback port, connects
 ``long_lived`` synthetic clients that stay for the whole run, then connects and disconnects
 ``clients`` more in waves of ``wave`` (half of each wave closes cleanly, half drops its TCP
 connection the way a killed tab does). It prints the measured figures: clients connected,
@@ -228,7 +228,7 @@ def live_sessions(lab: Any = None) -> int:
     that half-built tuple, and CPython then fails the build with "SystemError: bad argument
     to internal function", killing that client's connection (seen once in a soak run).
     """
-    from wmr_lab.live import Session
+    from wmr_lab.serve.live import Session
 
     gc.collect()
     return sum(1 for o in list(Session.alive) if lab is None or o.lab is lab)
@@ -315,8 +315,8 @@ async def _soak(
     hold: float,
     caught: list[warnings.WarningMessage],
 ) -> SoakReport:
-    from wmr_lab import registry
-    from wmr_lab.live import Lab
+    from wmr_lab.lab import registry
+    from wmr_lab.serve.live import Lab
 
     lesson = registry.get(lesson_id) if lesson_id else registry.all_lessons()[0]
     failures: list[str] = []
@@ -467,7 +467,9 @@ def run_soak(
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m wmr_lab.soak", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m wmr_lab.tools.soak", description=__doc__.split("\n")[0]
+    )
     ap.add_argument("--clients", type=int, default=int(os.environ.get("WMR_SOAK_CLIENTS", 200)))
     ap.add_argument("--wave", type=int, default=20)
     ap.add_argument("--long-lived", type=int, default=3)
