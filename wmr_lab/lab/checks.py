@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 from wmr_lab.lab import registry
@@ -21,7 +22,7 @@ class CheckRow:
 def run_check(lesson: Lesson, check: Check) -> CheckRow:
     try:
         traj = run_lesson(lesson, check.params, check.duration, dt=check.dt, action=check.action)
-        result = check.evaluate(traj)
+        result = check.evaluate(traj, functools.partial(run_lesson, lesson))
     except Exception as exc:  # a crashing check is a failed check, reported with its cause
         return CheckRow(lesson.id, check.name, False, f"error: {type(exc).__name__}: {exc}", "")
     return CheckRow(lesson.id, check.name, bool(result.passed), result.measured, result.expected)

@@ -26,8 +26,8 @@ class ClassSession:
 
     def __init__(self, lesson: Lesson) -> None:
         self.lesson = lesson
-        self.run = LessonRun(lesson, record_dt=LIVE_RECORD_DT, max_records=4000)
-        self.run.playing = False  # a class session starts paused: the instructor starts it
+        # a class session starts paused: the instructor starts it
+        self.run = LessonRun(lesson, record_dt=LIVE_RECORD_DT, max_records=4000, playing=False)
         self.caption = ""
         self.presenter = False
         self.next_event = threading.Event()
@@ -37,12 +37,12 @@ class ClassSession:
     def set_caption(self, text: str) -> None:
         self.caption = str(text)
         self.version += 1
-        self.run.version += 1
+        self.run.mark_changed()
 
     def set_presenter(self, on: bool) -> None:
         self.presenter = bool(on)
         self.version += 1
-        self.run.version += 1
+        self.run.mark_changed()
 
     def next(self) -> None:
         """The presenter's "next": releases a demo waiting in ``wait_next``."""
@@ -55,7 +55,6 @@ class Classroom:
     def __init__(self, lessons: Sequence[Lesson] | None = None) -> None:
         lessons = tuple(lessons if lessons is not None else registry.all_lessons())
         self.sessions = {lesson.id: ClassSession(lesson) for lesson in lessons}
-        self.lock = threading.Lock()
 
     def __getitem__(self, lesson_id: str) -> ClassSession:
         return self.sessions[lesson_id]

@@ -171,19 +171,21 @@ class RunDriver:
             self.run.advance(seconds)
             return
         t_end = self.run.t + seconds
-        self.run.playing = True
+        if not self.run.error:  # a run paused by an error stays paused: the loop ends at once
+            self.run.play()
         while self.run.t < t_end - 1e-9 and not self.run.error:
             self._sleep(min(0.05, (t_end - self.run.t) / max(self.run.speed, 1e-3)))
-        self.run.playing = False
+        self.run.pause()
 
     def pause(self) -> None:
         self._check()
-        self.run.playing = False
+        self.run.pause()
 
     def reset(self) -> None:
         self._check()
-        self.run.reset()
-        self.run.playing = False
+        with self.run.lock:
+            self.run.reset()
+            self.run.pause()
 
     def action(self, name: str) -> None:
         self._check()
@@ -210,14 +212,15 @@ class RunDriver:
                 self.run.advance(seconds / n)
             return
         t0 = self.run.t
-        self.run.playing = True
+        if not self.run.error:
+            self.run.play()
         while True:
             frac = min(1.0, (self.run.t - t0) / seconds)
             self.run.set_params({name: start + (end - start) * frac})
             if frac >= 1.0 or self.run.error:
                 break
             self._sleep(1.0 / self.RAMP_HZ)
-        self.run.playing = False
+        self.run.pause()
 
 
 class HttpDriver:
@@ -337,8 +340,7 @@ def load_file(path: str | Path) -> ModuleType:
 
 def run_headless(module: ModuleType) -> tuple[LessonRun, Demo]:
     """Run a demo against a private headless run; returns the run and the demo's log."""
-    run = LessonRun(module.LESSON)
-    run.playing = False
+    run = LessonRun(module.LESSON, playing=False)
     demo = Demo(RunDriver(run, live=False), module.LESSON)
     module.run(demo)
     return run, demo

@@ -1,43 +1,75 @@
-"""The lesson contract: what every file in ``lessons/`` declares.
+"""The lesson contract (v2): what every file in ``lessons/`` declares, as module attributes.
 
-A lesson module defines one module-level ``LESSON = Lesson(...)``. Everything the lab shows
-comes from that one declaration:
+A lesson is one module; the registry assembles its :class:`Lesson` from these attributes
+(:func:`lesson_from_module`), so nothing is written twice:
 
-* ``params``: declared once (name, UI label, SI unit, range, step, default, hint). The sliders,
-  the HTTP API's schema and all validation come from it. Angles are radians in the API; a
-  parameter declared with ``degrees=True`` is *displayed* in degrees.
-* ``initial(params) -> state`` and a pure ``step(state, params, dt) -> state``. The state is a
-  1-D float ``numpy`` array named by ``state_names``; a step never mutates its input. Inputs
-  such as speed and steering are parameters.
-* ``readouts(state, params) -> {name: value}``: the numbers the panel shows, the API returns and
-  the tests assert (a value is a finite float, a string, or ``None`` for "does not exist").
-* ``build(view, params) -> handles`` creates the scene once; ``draw(view, handles, state, params,
-  history)`` only moves it. These are the only functions that touch the scene, and the scene
-  object is handed to them: a lesson module never imports viser.
-* ``checks``: claims about the physics, each run headless by the test suite and ``wmr-lab check``.
-* ``actions``: one-click buttons (a scripted manoeuvre, a preset) as pure functions.
+* the **docstring** is the lesson text; its first line (``# Title``) is the title, the paragraph
+  after it the summary;
+* ``PARAMS``: declared once (name, UI label, SI unit, range, step, default, hint); the sliders,
+  the HTTP API's schema and all validation come from it. Angles are radians; ``degrees=True``
+  *displays* degrees. ``restarts=True`` marks a parameter that acts only at the start of a run
+  (a start speed or pose): changing it restarts the run with the new value;
+* ``prepare(params) -> model`` (optional): everything that depends on the parameters only,
+  computed once per set of parameter *values* by the lab (``params.model``), never per step;
+* ``STATE``: the state's names, or a :class:`StateLayout` that also names groups of entries
+  (``layout.view(state).robot``), so no lesson keeps slices by hand;
+* ``initial(params) -> state`` and a pure ``step(state, params, dt) -> state``; a step never
+  mutates its input; inputs such as speed and steering are parameters;
+* ``READOUTS`` and ``readouts(state, params) -> {name: value}``: the numbers the panel shows,
+  the API returns and the tests assert (a finite float, a string, or ``None``);
+* ``build(view, params) -> handles`` creates the scene once, ``draw(view, handles, state,
+  params, history)`` only moves it; the scene is handed in, a lesson never imports viser;
+* ``CHECKS``: claims about the physics, each ``evaluate(trajectory, rerun)`` run headless by the
+  test suite and ``wmr-lab check``; ``rerun(params, seconds)`` runs the lesson again, so a
+  check that compares two runs needs no runner of its own;
+* ``EXERCISES``: "try this" tasks judged against the student's own run;
+* ``ACTIONS`` (one-click buttons; :meth:`Action.preset` for parameter presets) and ``TASKS``
+  (long work, such as a reproduction, that the lab runs off the callback thread);
+* optional ``DT``, ``ORDER``, ``CAMERA``, ``MAIN_PLOT`` (the title of the chart that carries
+  the lesson) and ``FOLLOW`` (the scene node the camera should follow).
 
 This module is pure Python/numpy: no viser, no fastapi.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
-from collections.abc import Callable, Iterator, Mapping
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
+from wmr_lab.physics.errors import LabError, ParamError, did_you_mean, unknown
+
+__all__ = [
+    "Action",
+    "Check",
+    "CheckResult",
+    "Exercise",
+    "Lesson",
+    "LabError",
+    "Param",
+    "ParamError",
+    "Params",
+    "Readout",
+    "Rerun",
+    "StateLayout",
+    "Task",
+    "Trajectory",
+    "Verdict",
+    "choice",
+    "degrees_readout",
+    "lesson_from_module",
+    "number",
+    "toggle",
+]
+
 ParamValue = float | str | bool
-
-
-class ParamError(ValueError):
-    """A parameter update was rejected; the message names the parameter, value and range."""
-
-    def __init__(self, name: str, message: str) -> None:
-        super().__init__(message)
-        self.name = name
 
 
 @dataclass(frozen=True)
@@ -61,6 +93,7 @@ class Param:
     choices: tuple[str, ...] = ()
     display_unit: str | None = None
     display_scale: float = 1.0
+    restarts: bool = False  # acts only at the start of a run: a change restarts the run
 
     @property
     def shown_unit(self) -> str:
@@ -93,7 +126,10 @@ class Param:
             raise ParamError(
                 self.name, f"{where} must be a number in {self.range_text()}; got {value!r}"
             )
-        v = float(value)
+        try:
+            v = float(value)
+        except OverflowError:  # an integer too large for a float
+            v = math.copysign(math.inf, value)
         if not math.isfinite(v):
             raise ParamError(
                 self.name,
@@ -118,22 +154,35 @@ def number(
     hint: str = "",
     *,
     degrees: bool = False,
+    restarts: bool = False,
 ) -> Param:
-    """A numeric parameter (a slider). ``degrees=True``: SI radians, displayed in degrees."""
+    """A numeric parameter (a slider). ``degrees=True``: SI radians, displayed in degrees.
+    ``restarts=True``: it acts only at the start of a run, so a change restarts the run."""
     if not (min <= default <= max):
         raise ValueError(f"default {default} of '{name}' outside [{min}, {max}]")
     if degrees:
         return Param(
-            name, label, "rad", min, max, step, default, hint, "float", (), "°", 180 / math.pi
-        )
-    return Param(name, label, unit, min, max, step, default, hint)
+            name, label, "rad", min, max, step, default, hint, "float", (), "°", 180 / math.pi,
+            restarts,
+        )  # fmt: skip
+    return Param(name, label, unit, min, max, step, default, hint, restarts=restarts)
 
 
-def choice(name: str, label: str, choices: tuple[str, ...], default: str, hint: str = "") -> Param:
+def choice(
+    name: str,
+    label: str,
+    choices: tuple[str, ...],
+    default: str,
+    hint: str = "",
+    *,
+    restarts: bool = False,
+) -> Param:
     """A selector over fixed string choices."""
     if default not in choices:
         raise ValueError(f"default {default!r} of '{name}' not in {choices}")
-    return Param(name, label, "", 0.0, 0.0, 0.0, default, hint, "choice", tuple(choices))
+    return Param(
+        name, label, "", 0.0, 0.0, 0.0, default, hint, "choice", tuple(choices), restarts=restarts
+    )
 
 
 def toggle(name: str, label: str, default: bool = False, hint: str = "") -> Param:
@@ -141,16 +190,60 @@ def toggle(name: str, label: str, default: bool = False, hint: str = "") -> Para
     return Param(name, label, "", 0.0, 1.0, 1.0, bool(default), hint, "bool")
 
 
+class ModelCache:
+    """The lesson's ``prepare(params) -> model`` stage, computed once per set of values.
+
+    Keyed on the parameter values (not the object), so readouts and checks that evaluate other
+    parameter sets share the work; bounded (least recently used goes first); thread-safe.
+    """
+
+    def __init__(self, prepare: Callable[[Params], Any], maxsize: int = 256) -> None:
+        self.prepare = prepare
+        self.maxsize = maxsize
+        self._models: OrderedDict[tuple[Any, ...], Any] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, params: Params) -> Any:
+        key = tuple(params.items())
+        with self._lock:
+            if key in self._models:
+                self._models.move_to_end(key)
+                return self._models[key]
+        model = self.prepare(params)  # outside the lock: prepare may take a while
+        with self._lock:
+            self._models[key] = model
+            while len(self._models) > self.maxsize:
+                self._models.popitem(last=False)
+        return model
+
+
+_UNSET: Any = object()
+
+
 class Params(Mapping[str, ParamValue]):
     """An immutable set of parameter values with attribute access (``p.wheelbase``).
 
     Updates make a new object (:meth:`replace`): a session's params are replaced, never mutated.
+    ``p.model`` is the lesson's prepared model for these values (see :class:`ModelCache`).
     """
 
-    __slots__ = ("_values",)
+    __slots__ = ("_values", "_cache", "_model")
 
-    def __init__(self, values: Mapping[str, ParamValue]) -> None:
+    def __init__(self, values: Mapping[str, ParamValue], cache: ModelCache | None = None) -> None:
         object.__setattr__(self, "_values", dict(values))
+        object.__setattr__(self, "_cache", cache)
+        object.__setattr__(self, "_model", _UNSET)
+
+    @property
+    def model(self) -> Any:
+        """The lesson's ``prepare(self)``, computed once per set of values."""
+        model = self._model
+        if model is _UNSET:
+            if self._cache is None:
+                raise LabError("these parameters belong to no lesson with a prepare() stage")
+            model = self._cache.get(self)
+            object.__setattr__(self, "_model", model)
+        return model
 
     def __getitem__(self, key: str) -> ParamValue:
         return self._values[key]
@@ -176,7 +269,7 @@ class Params(Mapping[str, ParamValue]):
     def replace(self, **updates: ParamValue) -> Params:
         new = dict(self._values)
         new.update(updates)
-        return Params(new)
+        return Params(new, self._cache)
 
     def as_dict(self) -> dict[str, ParamValue]:
         return dict(self._values)
@@ -213,18 +306,107 @@ def degrees_readout(name: str, label: str, digits: int = 2) -> Readout:
     return Readout(name, label, "rad", digits, "°", 180 / math.pi)
 
 
+class StateLayout:
+    """Names for the entries of a lesson's flat state array, and names for groups of them.
+
+    ``StateLayout("x", "y", ("robot", ROBOT_NAMES), "t")``: each item is one entry's name, or a
+    ``(group, names)`` pair that names a run of entries. The runner and the history keep flat
+    float arrays (CSV, JSON and ``/state`` use :attr:`names`); a lesson reads and writes by name:
+
+    * ``layout.view(state).robot`` is a read-only view of the group, ``.t`` a float;
+    * ``layout.pack(x=..., robot=..., t=...)`` builds a new state (every entry given);
+    * ``layout.replace(state, t=...)`` a copy with some entries changed.
+    """
+
+    def __init__(self, *items: str | tuple[str, Sequence[str]]) -> None:
+        names: list[str] = []
+        where: dict[str, int | slice] = {}
+        for item in items:
+            if isinstance(item, str):
+                where[item] = len(names)
+                names.append(item)
+            else:
+                group, members = item
+                start = len(names)
+                for m in members:
+                    where[m] = len(names)
+                    names.append(m)
+                where[group] = slice(start, len(names))
+        if len(set(names)) != len(names):
+            raise ValueError(f"duplicate state names in {names}")
+        self.names = tuple(names)
+        self.where = where
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, name: str) -> int | slice:
+        try:
+            return self.where[name]
+        except KeyError:
+            raise unknown("state entry", name, self.where) from None
+
+    def view(self, state: np.ndarray) -> _StateView:
+        return _StateView(self, state)
+
+    def pack(self, **values: Any) -> np.ndarray:
+        out = np.full(len(self.names), np.nan)
+        for name, value in values.items():
+            out[self[name]] = value
+        missing = [n for n, v in zip(self.names, out, strict=True) if math.isnan(v)]
+        if missing:
+            raise ValueError(f"state entries not given: {', '.join(missing)}")
+        return out
+
+    def replace(self, state: np.ndarray, **values: Any) -> np.ndarray:
+        out = np.array(state, dtype=float)
+        for name, value in values.items():
+            out[self[name]] = value
+        return out
+
+
+class _StateView:
+    __slots__ = ("_layout", "_state")
+
+    def __init__(self, layout: StateLayout, state: np.ndarray) -> None:
+        self._layout = layout
+        self._state = state
+
+    def __getattr__(self, name: str) -> Any:
+        at = self._layout[name]
+        if isinstance(at, slice):
+            v = self._state[at].view()
+            v.flags.writeable = False
+            return v
+        return float(self._state[at])
+
+
 @dataclass(frozen=True)
 class Trajectory:
-    """A recorded run: times, states (rows) and readouts (arrays of floats; None → NaN)."""
+    """A recorded run: times, states (rows) and readouts (arrays of floats; None → NaN).
+
+    ``param_timeline`` lists ``(t, params)`` for the parameters at the start and after every
+    change, so a replay after mid-run changes draws each frame with the values of its time.
+    """
 
     t: np.ndarray
     states: np.ndarray
     readouts: dict[str, np.ndarray]
     params: Params
     state_names: tuple[str, ...]
+    param_timeline: tuple[tuple[float, Params], ...] = ()
 
     def state(self, name: str) -> np.ndarray:
         return self.states[:, self.state_names.index(name)]
+
+    def params_at(self, t: float) -> Params:
+        """The parameters in force at time ``t`` (the last change at or before it)."""
+        current = self.param_timeline[0][1] if self.param_timeline else self.params
+        for when, params in self.param_timeline:
+            if when > t + 1e-12:
+                break
+            current = params
+        return current
 
 
 @dataclass(frozen=True)
@@ -234,22 +416,45 @@ class CheckResult:
     expected: str
 
 
+Rerun = Callable[..., Trajectory]
+"""``rerun(params, seconds, dt=None, action=None) -> Trajectory``: the lesson run again from its
+initial state, supplied by the lab to checks that compare two runs."""
+
+
 @dataclass(frozen=True)
 class Check:
     """A claim about the lesson's physics, run headless.
 
     ``params`` override the defaults; the run lasts ``duration`` seconds at the lesson's dt
-    (or ``dt`` if given) and ``evaluate(trajectory)`` returns a :class:`CheckResult`. ``claim`` is
-    the "try this" prompt the panel lists.
+    (or ``dt`` if given) and ``evaluate(trajectory, rerun)`` returns a :class:`CheckResult`.
+    ``claim`` is the "try this" prompt the panel lists.
     """
 
     name: str
     claim: str
     params: Mapping[str, ParamValue]
     duration: float
-    evaluate: Callable[[Trajectory], CheckResult]
+    evaluate: Callable[[Trajectory, Rerun], CheckResult]
     dt: float | None = None
     action: str | None = None  # an action applied at t = 0 before running
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """An exercise's answer: ``passed`` and a message ("yes, because …" / "not yet: …")."""
+
+    passed: bool
+    message: str
+
+
+@dataclass(frozen=True)
+class Exercise:
+    """A "try this" task judged against the student's own run (parameters and trajectory)."""
+
+    id: str
+    prompt: str
+    judge: Callable[[Trajectory], Verdict]
+    hint: str = ""
 
 
 @dataclass(frozen=True)
@@ -260,6 +465,28 @@ class Action:
     label: str
     apply: Callable[[np.ndarray, Params], tuple[np.ndarray, Mapping[str, ParamValue]]]
     hint: str = ""
+
+    @classmethod
+    def preset(cls, name: str, label: str, hint: str = "", **values: ParamValue) -> Action:
+        """A button that sets parameters and leaves the state alone."""
+        return cls(name, label, lambda state, p: (state, values), hint)
+
+
+@dataclass(frozen=True)
+class Task:
+    """Long work behind a button (a reproduction): ``run(params, progress) -> markdown``.
+
+    The lab runs it off the callback thread; ``progress(fraction, text)`` reports how far it is
+    and the tab shows it; the markdown it returns is shown when it is done.
+    """
+
+    name: str
+    label: str
+    run: Callable[[Params, Callable[[float, str], None]], str]
+    hint: str = ""
+
+
+Camera = tuple[tuple[float, float, float], tuple[float, float, float]]
 
 
 @dataclass(frozen=True)
@@ -280,26 +507,39 @@ class Lesson:
     build: Callable[..., Any] | None = None
     draw: Callable[..., None] | None = None
     order: int = 100
-    camera: tuple[tuple[float, float, float], tuple[float, float, float]] = (
-        (-4.0, -6.0, 6.0),
-        (0.0, 0.0, 0.0),
-    )
-    extra: Mapping[str, Any] = field(default_factory=dict)
+    camera: Camera = ((-4.0, -6.0, 6.0), (0.0, 0.0, 0.0))
+    prepare: Callable[[Params], Any] | None = None
+    exercises: tuple[Exercise, ...] = ()
+    tasks: tuple[Task, ...] = ()
+    main_plot: str | None = None
+    follow: str | None = None
+    layout: StateLayout | None = None
+    models: ModelCache | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         names = [p.name for p in self.params]
         if len(set(names)) != len(names):
             raise ValueError(f"lesson {self.id}: duplicate parameter names")
+        if self.models is None and self.prepare is not None:
+            object.__setattr__(self, "models", ModelCache(self.prepare))
 
     def param(self, name: str) -> Param:
         for p in self.params:
             if p.name == name:
                 return p
-        known = ", ".join(p.name for p in self.params)
-        raise ParamError(name, f"lesson '{self.id}' has no parameter '{name}'; known: {known}")
+        known = [p.name for p in self.params]
+        raise ParamError(
+            name,
+            f"lesson '{self.id}' has no parameter {name!r}{did_you_mean(name, known)}; "
+            f"known: {', '.join(known)}",
+        )
+
+    def make_params(self, values: Mapping[str, ParamValue]) -> Params:
+        """Params of this lesson (they carry its prepared model), from already valid values."""
+        return Params(values, self.models)
 
     def defaults(self) -> Params:
-        return Params({p.name: p.default for p in self.params})
+        return self.make_params({p.name: p.default for p in self.params})
 
     def validate(self, updates: Mapping[str, Any]) -> dict[str, ParamValue]:
         """Validate all updates (all or none): returns coerced values or raises ParamError."""
@@ -311,5 +551,62 @@ class Lesson:
         for a in self.actions:
             if a.name == name:
                 return a
-        known = ", ".join(a.name for a in self.actions) or "none"
-        raise ValueError(f"lesson '{self.id}' has no action '{name}'; known: {known}")
+        raise unknown("action", name, [a.name for a in self.actions], f"lesson '{self.id}'")
+
+    def exercise(self, exercise_id: str) -> Exercise:
+        for e in self.exercises:
+            if e.id == exercise_id:
+                return e
+        raise unknown("exercise", exercise_id, [e.id for e in self.exercises], f"'{self.id}'")
+
+    def task(self, name: str) -> Task:
+        for t in self.tasks:
+            if t.name == name:
+                return t
+        raise unknown("task", name, [t.name for t in self.tasks], f"lesson '{self.id}'")
+
+
+def title_and_summary(doc: str) -> tuple[str, str]:
+    """The docstring's first line (``# Title``) and the paragraph after it."""
+    paragraphs = [p.strip() for p in inspect.cleandoc(doc).split("\n\n") if p.strip()]
+    if len(paragraphs) < 2:
+        raise ValueError("a lesson's docstring needs a '# Title' line and a summary paragraph")
+    title = paragraphs[0].lstrip("#").strip()
+    return title, " ".join(paragraphs[1].split())
+
+
+def lesson_from_module(module: ModuleType, lesson_id: str) -> Lesson:
+    """Assemble a :class:`Lesson` from a lesson module's attributes (see the module docstring)."""
+    a = vars(module)
+    where = f"{module.__name__} (lesson '{lesson_id}')"
+    missing = [
+        k for k in ("PARAMS", "STATE", "READOUTS", "initial", "step", "readouts") if k not in a
+    ]
+    if missing:
+        raise ValueError(f"{where} lacks {', '.join(missing)}")
+    title, summary = title_and_summary(module.__doc__ or "")
+    state = a["STATE"]
+    layout = state if isinstance(state, StateLayout) else StateLayout(*state)
+    optional = {
+        "dt": "DT", "checks": "CHECKS", "actions": "ACTIONS", "exercises": "EXERCISES",
+        "tasks": "TASKS", "order": "ORDER", "camera": "CAMERA", "main_plot": "MAIN_PLOT",
+        "follow": "FOLLOW", "build": "build", "draw": "draw", "prepare": "prepare",
+    }  # fmt: skip
+    extra = {field_: a[attr] for field_, attr in optional.items() if attr in a}
+    for name in ("checks", "actions", "exercises", "tasks"):
+        if name in extra:
+            extra[name] = tuple(extra[name])
+    return Lesson(
+        id=lesson_id,
+        title=title,
+        summary=summary,
+        text=inspect.cleandoc(module.__doc__ or ""),
+        params=tuple(a["PARAMS"]),
+        state_names=layout.names,
+        initial=a["initial"],
+        step=a["step"],
+        readouts=a["readouts"],
+        readout_specs=tuple(a["READOUTS"]),
+        layout=layout,
+        **extra,
+    )

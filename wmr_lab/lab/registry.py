@@ -1,8 +1,9 @@
-"""Find the lessons: every module ``lessons/<name>.py`` that defines ``LESSON``.
+"""Find the lessons: every module ``lessons/<name>.py`` that declares ``PARAMS`` and ``step``.
 
 A file maps to its id by its name with ``_`` replaced by ``-`` (``lessons/rolling_disk.py`` is
-``rolling-disk``); the registry refuses a lesson whose ``LESSON.id`` disagrees. Files starting
-with ``_`` and the ``lessons/demos/`` folder are ignored. Order: ``LESSON.order``, then id.
+``rolling-disk``), and its :class:`~wmr_lab.lab.lesson.Lesson` is assembled from the module's
+attributes (:func:`~wmr_lab.lab.lesson.lesson_from_module`). Files starting with ``_`` and the
+``lessons/demos/`` folder are ignored. Order: ``ORDER``, then id.
 Pure: importing a lesson never imports viser or fastapi.
 """
 
@@ -12,7 +13,8 @@ import functools
 import importlib
 import pkgutil
 
-from wmr_lab.lab.lesson import Lesson
+from wmr_lab.lab.lesson import Lesson, lesson_from_module
+from wmr_lab.physics.errors import unknown
 
 
 def file_to_id(module_name: str) -> str:
@@ -28,15 +30,10 @@ def _load() -> tuple[Lesson, ...]:
         if info.ispkg or info.name.startswith("_"):
             continue
         module = importlib.import_module(f"lessons.{info.name}")
-        lesson = getattr(module, "LESSON", None)
-        if not isinstance(lesson, Lesson):
-            continue
-        expected = file_to_id(info.name)
-        if lesson.id != expected:
-            raise RuntimeError(
-                f"lessons/{info.name}.py declares id {lesson.id!r}; its file name says {expected!r}"
-            )
-        found.append(lesson)
+        if isinstance(getattr(module, "LESSON", None), Lesson):  # contract v1, being retired
+            found.append(module.LESSON)
+        elif hasattr(module, "PARAMS") and hasattr(module, "step"):
+            found.append(lesson_from_module(module, file_to_id(info.name)))
     found.sort(key=lambda lesson: (lesson.order, lesson.id))
     return tuple(found)
 
@@ -55,4 +52,4 @@ def get(lesson_id: str) -> Lesson:
     for lesson in _load():
         if lesson.id == lesson_id:
             return lesson
-    raise KeyError(f"no lesson {lesson_id!r}; known: {', '.join(lesson_ids())}")
+    raise unknown("lesson", lesson_id, lesson_ids())

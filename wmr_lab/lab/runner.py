@@ -25,11 +25,10 @@ from typing import Any, NoReturn
 import numpy as np
 
 from wmr_lab.lab import registry
-from wmr_lab.lab.lesson import Lesson, ParamError, Params, ParamValue, Trajectory
+from wmr_lab.lab.lesson import Exercise, Lesson, Params, ParamValue, Trajectory, Verdict
+from wmr_lab.physics.errors import ParamError, SimulationError
 
-
-class SimulationError(RuntimeError):
-    """The lesson's physics raised or produced a non-finite state; the run is paused."""
+__all__ = ["LIVE_RECORD_DT", "History", "LessonRun", "SimulationError", "run_lesson"]
 
 
 def _readout_float(value: Any) -> float:
@@ -51,6 +50,7 @@ class History:
     """
 
     def __init__(self, capacity: int, n_states: int, readout_names: tuple[str, ...]) -> None:
+        self.param_changes: list[tuple[float, Params]] = []  # (t, params) at start and changes
         self.capacity = capacity
         self.names = readout_names
         self._index = {n: i for i, n in enumerate(readout_names)}
@@ -95,12 +95,29 @@ class History:
     def readouts(self) -> dict[str, np.ndarray]:
         return {n: self.readout(n).copy() for n in self.names}
 
+    def note_params(self, t: float, params: Params) -> None:
+        """Record the parameters in force from time ``t`` on (the run's parameter timeline)."""
+        changes = self.param_changes
+        if changes and changes[-1][0] >= t - 1e-12:
+            changes[-1] = (t, params)  # several changes at one instant: the last one holds
+        else:
+            changes.append((t, params))
+        if self._n and len(changes) > 1:  # drop changes superseded before the oldest sample
+            first = float(self.t[0])
+            while len(changes) > 1 and changes[1][0] <= first + 1e-12:
+                del changes[0]
+
+    def timeline(self) -> tuple[tuple[float, Params], ...]:
+        return tuple(self.param_changes)
+
 
 class LessonRun:
     """One simulation of one lesson: parameters, state, time, recorded history.
 
-    Thread-safe: every public method takes the run's lock, so slider callbacks (viser's thread
-    pool), the HTTP API and the sim loop can share a run.
+    The run owns its state: play, pause, failure, restart, parameter changes and adoption are
+    its methods, each under the run's own lock, so slider callbacks (viser's thread pool), the
+    HTTP API, demos and the sim loop can share a run. ``playing``, ``speed``, ``error`` and
+    ``version`` are read-only from outside.
     """
 
     MAX_STEPS_PER_FRAME = 2000
@@ -112,6 +129,7 @@ class LessonRun:
         *,
         record_dt: float | None = None,
         max_records: int = 100_000,
+        playing: bool = True,
     ) -> None:
         self.lesson = registry.get(lesson) if isinstance(lesson, str) else lesson
         self.lock = threading.RLock()
@@ -119,11 +137,61 @@ class LessonRun:
         if record_dt is not None:
             self._record_every = max(1, round(record_dt / self.lesson.dt))
         self._max_records = max_records
-        self.playing = True
-        self.speed = 1.0
-        self.error: str | None = None
-        self.version = 0  # bumped on every change a viewer must redraw
+        self._playing = playing
+        self._speed = 1.0
+        self._error: str | None = None
+        self._version = 0  # bumped on every change a viewer must redraw
         self.reset(params)
+
+    # --- what the run is doing (read-only outside) ---------------------------------------
+    @property
+    def playing(self) -> bool:
+        return self._playing
+
+    @property
+    def speed(self) -> float:
+        return self._speed
+
+    @property
+    def error(self) -> str | None:
+        return self._error
+
+    @property
+    def version(self) -> int:
+        return self._version
+
+    def mark_changed(self) -> None:
+        """Something a viewer shows changed outside the physics (a caption): redraw."""
+        with self.lock:
+            self._version += 1
+
+    def play(self) -> None:
+        """Run on; a run paused by an error must be restarted or reset first."""
+        with self.lock:
+            if self._error:
+                raise SimulationError(f"paused after an error: {self._error} Reset first.")
+            self._playing = True
+            self._version += 1
+
+    def pause(self) -> None:
+        with self.lock:
+            self._playing = False
+            self._version += 1
+
+    def fail(self, message: str) -> None:
+        """Pause with a message (a fault found outside the step, e.g. while drawing)."""
+        with self.lock:
+            if not self._error:
+                self._error = message
+            self._playing = False
+            self._version += 1
+
+    def set_speed(self, speed: float) -> None:
+        if not (isinstance(speed, int | float) and math.isfinite(speed) and 0 < speed <= 100):
+            raise ParamError("speed", f"speed must be a number in (0, 100]; got {speed!r}")
+        with self.lock:
+            self._speed = float(speed)
+            self._version += 1
 
     # --- parameters -----------------------------------------------------------------
     @property
@@ -135,11 +203,21 @@ class LessonRun:
         return self.set_params(updates)
 
     def set_params(self, updates: Mapping[str, Any]) -> Params:
+        """Validate and apply (all or none). A change of a parameter that acts only at the
+        start of a run (declared ``restarts=True``) restarts the run with the new values."""
         with self.lock:
             clean = self.lesson.validate(updates)
             if clean:
-                self._params = self._params.replace(**clean)
-                self.version += 1
+                old = self._params
+                self._params = old.replace(**clean)
+                restart = any(
+                    self.lesson.param(k).restarts and old[k] != v for k, v in clean.items()
+                )
+                if restart:
+                    self.restart()
+                else:
+                    self._history.note_params(self.t, self._params)
+                    self._version += 1
             return self._params
 
     def get(self, name: str) -> ParamValue:
@@ -147,12 +225,15 @@ class LessonRun:
         return self._params[name]
 
     # --- state ----------------------------------------------------------------------
-    def reset(self, params: Mapping[str, Any] | None = None) -> None:
-        """Parameters back to the defaults (then ``params`` applied), state to initial, t = 0."""
+    def reset(self, params: Mapping[str, Any] | None = None, *, speed: float | None = None) -> None:
+        """Parameters back to the defaults (then ``params`` applied), state to initial, t = 0;
+        the playback speed too when ``speed`` is given."""
         with self.lock:
             base = self.lesson.defaults()
             if params:
                 base = base.replace(**self.lesson.validate(params))
+            if speed is not None:
+                self.set_speed(speed)
             self._params = base
             self.restart()
 
@@ -165,7 +246,7 @@ class LessonRun:
             self.t = 0.0
             self._acc = 0.0
             self._steps = 0
-            self.error = None
+            self._error = None
             self._start_history()
 
     def _start_history(self) -> None:
@@ -175,11 +256,13 @@ class LessonRun:
             len(self.lesson.state_names),
             tuple(spec.name for spec in self.lesson.readout_specs),
         )
+        self._history.note_params(self.t, self._params)
         self._record()
-        self.version += 1
+        self._version += 1
 
     def adopt(self, other: LessonRun) -> None:
-        """Continue from another run of the same lesson (a student breaking away from the class)."""
+        """Continue from another run of the same lesson (a student breaking away from the class,
+        a presenter taking the class over)."""
         if other.lesson.id != self.lesson.id:
             raise ValueError(f"cannot adopt a run of '{other.lesson.id}' into '{self.lesson.id}'")
         with other.lock:
@@ -191,7 +274,7 @@ class LessonRun:
             self._steps = steps
             self.t = steps * self.lesson.dt
             self._acc = 0.0
-            self.playing, self.speed, self.error = playing, speed, error
+            self._playing, self._speed, self._error = playing, speed, error
             self._start_history()
 
     def _check_state(self, state: np.ndarray, what: str) -> None:
@@ -217,17 +300,17 @@ class LessonRun:
 
     def step_once(self) -> None:
         with self.lock:
-            if self.error:
-                raise SimulationError(self.error)
+            if self._error:
+                raise SimulationError(self._error)
             try:
                 new = np.asarray(
                     self.lesson.step(self.state, self._params, self.lesson.dt), dtype=float
                 )
                 self._check_state(new, "state")
             except SimulationError as exc:
-                self.error = str(exc)
-                self.playing = False
-                self.version += 1
+                self._error = str(exc)
+                self._playing = False
+                self._version += 1
                 raise
             except Exception as exc:  # any fault in a lesson's physics pauses this run only
                 self._fail(exc, "the physics failed")
@@ -239,16 +322,16 @@ class LessonRun:
                     self._record()
                 except Exception as exc:
                     self._fail(exc, "the readouts failed")
-            self.version += 1
+            self._version += 1
 
     def _fail(self, exc: Exception, what: str) -> NoReturn:
-        self.error = (
+        self._error = (
             f"lesson '{self.lesson.id}': {what} at t = {self.t:.3f} s "
             f"({type(exc).__name__}: {exc}); paused. Reset to continue."
         )
-        self.playing = False
-        self.version += 1
-        raise SimulationError(self.error) from exc
+        self._playing = False
+        self._version += 1
+        raise SimulationError(self._error) from exc
 
     def advance(self, seconds: float) -> None:
         """Advance simulated time by ``seconds`` (whole steps of the lesson's dt)."""
@@ -262,9 +345,9 @@ class LessonRun:
     def advance_frame(self, wall_dt: float) -> int:
         """Feed one frame's wall time (scaled by ``speed``); returns the number of steps run."""
         with self.lock:
-            if not self.playing or self.error:
+            if not self._playing or self._error:
                 return 0
-            self._acc += wall_dt * self.speed
+            self._acc += wall_dt * self._speed
             n = int(self._acc / self.lesson.dt + 1e-9)
             if n > self.MAX_STEPS_PER_FRAME:
                 n = self.MAX_STEPS_PER_FRAME
@@ -284,15 +367,20 @@ class LessonRun:
             state = np.asarray(state, dtype=float)
             self._check_state(state, f"state after action '{name}'")
             self._params = self._params.replace(**clean)
+            self._history.note_params(self.t, self._params)
             self.state = state
             self._record()
-            self.version += 1
+            self._version += 1
 
-    def set_speed(self, speed: float) -> None:
-        if not (isinstance(speed, int | float) and math.isfinite(speed) and 0 < speed <= 100):
-            raise ParamError("speed", f"speed must be a number in (0, 100]; got {speed!r}")
-        with self.lock:
-            self.speed = float(speed)
+    # --- exercises ------------------------------------------------------------------
+    def exercises(self) -> list[dict[str, str]]:
+        """The lesson's exercises: ``[{"id", "prompt"}]``."""
+        return [{"id": e.id, "prompt": e.prompt} for e in self.lesson.exercises]
+
+    def check_exercise(self, exercise_id: str) -> Verdict:
+        """Judge this run (its parameters and trajectory) against one exercise."""
+        exercise: Exercise = self.lesson.exercise(exercise_id)
+        return exercise.judge(self.trajectory())
 
     # --- reading --------------------------------------------------------------------
     def readouts(self) -> dict[str, Any]:
@@ -316,7 +404,12 @@ class LessonRun:
         with self.lock:
             h = self._history
             return Trajectory(
-                h.t.copy(), h.states.copy(), h.readouts(), self._params, self.lesson.state_names
+                h.t.copy(),
+                h.states.copy(),
+                h.readouts(),
+                self._params,
+                self.lesson.state_names,
+                h.timeline(),
             )
 
     def to_csv(self) -> str:
@@ -361,7 +454,10 @@ def run_lesson(
     dt: float | None = None,
     action: str | None = None,
 ) -> Trajectory:
-    """Run a lesson headless from its initial state; optionally at a different ``dt``."""
+    """Run a lesson headless from its initial state; optionally at a different ``dt``.
+
+    With the lesson bound (``functools.partial(run_lesson, lesson)``) this is the ``rerun``
+    that checks receive."""
     lesson = registry.get(lesson) if isinstance(lesson, str) else lesson
     if dt is not None and dt != lesson.dt:
         import dataclasses

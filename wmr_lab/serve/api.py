@@ -84,7 +84,7 @@ class DemoRunner:
                 status["error"] = f"{type(exc).__name__}: {exc}"
             finally:
                 cs.demo_name = None
-                cs.run.playing = False
+                cs.run.pause()
 
         status["log"] = demo.log
         thread = threading.Thread(target=target, name=f"demo-{name}", daemon=True)
@@ -164,23 +164,22 @@ def make_router(classroom: Classroom, runner: DemoRunner) -> APIRouter:
         cs = cs_of(lesson_id)
         with cs.run.lock:
             cs.run.reset()
-            cs.run.playing = False
+            cs.run.pause()
         return state_of(cs)
 
     @router.post("/lessons/{lesson_id}/play")
     def play(lesson_id: str) -> dict[str, Any]:
         cs = cs_of(lesson_id)
-        if cs.run.error:
-            raise HTTPException(409, f"paused after an error: {cs.run.error} Reset first.")
-        cs.run.playing = True
-        cs.run.version += 1
+        try:
+            cs.run.play()
+        except SimulationError as exc:
+            raise HTTPException(409, str(exc)) from None
         return state_of(cs)
 
     @router.post("/lessons/{lesson_id}/pause")
     def pause(lesson_id: str) -> dict[str, Any]:
         cs = cs_of(lesson_id)
-        cs.run.playing = False
-        cs.run.version += 1
+        cs.run.pause()
         return state_of(cs)
 
     @router.put("/lessons/{lesson_id}/speed")

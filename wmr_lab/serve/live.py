@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import io
 import logging
-import math
 import socket
 import threading
 import time
@@ -27,8 +26,9 @@ from typing import Any
 from wmr_lab import view as v
 from wmr_lab.lab import registry
 from wmr_lab.lab.classroom import Classroom
-from wmr_lab.lab.lesson import Lesson, Param, ParamError
-from wmr_lab.lab.runner import LIVE_RECORD_DT, LessonRun, SimulationError
+from wmr_lab.lab.lesson import Lesson, Param, Task
+from wmr_lab.lab.runner import LIVE_RECORD_DT, LessonRun
+from wmr_lab.physics.errors import LabError, ParamError, SimulationError
 from wmr_lab.view.context import ViewContext
 
 log = logging.getLogger("wmr_lab.serve.live")
@@ -92,6 +92,10 @@ class Session:
         self._shown_params: Any = None
         self._cs_version = -1
         self._draw_lock = threading.Lock()
+        # Which run this tab writes (own or class) changes only under this lock, and a control's
+        # write happens under it too: leaving the class and the write that follows are one step.
+        self._route = threading.RLock()
+        self._tasks_running: set[str] = set()
         self._syncing = False
         self._drawn_version = -1
         self._last_readout_time = 0.0
@@ -115,6 +119,14 @@ class Session:
     @property
     def run(self) -> LessonRun:
         return self.cs.run if self.following else self.own_run
+
+    @contextlib.contextmanager
+    def _writing(self) -> Any:
+        """The run a control of this tab writes: a following student first breaks away (with
+        the class's current state), and no *Rejoin* can switch the tab until the write is done."""
+        with self._route:
+            self._leave_class()
+            yield self.run
 
     def _leave_class(self) -> None:
         """A following student touched a control: break away with the class's current state."""
@@ -179,11 +191,15 @@ class Session:
             with gui.add_folder("Parameters"):
                 for p in lesson.params:
                     self.inputs[p.name] = self._add_input(gui, p)
-            if lesson.actions:
+            if lesson.actions or lesson.tasks:
                 with gui.add_folder("Actions"):
                     for a in lesson.actions:
                         b = gui.add_button(a.label, hint=a.hint or None)
                         b.on_click(lambda _e, name=a.name: self._on_action(name))
+                    for task in lesson.tasks:
+                        b = gui.add_button(task.label, hint=task.hint or None)
+                        md = gui.add_markdown("", visible=False)
+                        b.on_click(lambda _e, task=task, md=md: self._on_task(task, md))
             with gui.add_folder("Readouts"):
                 self.readout_md = gui.add_markdown("")
             with gui.add_folder("Class"):
@@ -236,19 +252,19 @@ class Session:
     def _on_input(self, p: Param, handle: Any, event: Any) -> None:
         if self._syncing or getattr(event, "client_id", 0) is None:
             return
-        self._leave_class()
         value = handle.value
         if p.kind == "float":
             value = float(value) / p.display_scale
         try:
-            self.run.set_params({p.name: value})
+            with self._writing() as run:
+                params = run.set_params({p.name: value})
         except ParamError as exc:
             self.client.add_notification(
                 "Value rejected", str(exc), color="red", auto_close_seconds=6.0
             )
             self._sync_inputs()
             return
-        self._shown_params = self.run.params
+        self._shown_params = params
         # the scene goes on the wire now, not next tick; readouts and charts follow on the
         # next tick, so they do not delay it
         self.draw(time.perf_counter(), slow=False)
@@ -278,72 +294,96 @@ class Session:
         if self.follow_box.value:
             self._rejoin()
         else:
-            self._leave_class()
+            with self._route:
+                self._leave_class()
 
     def _rejoin(self) -> None:
-        self.broke_away = False
-        self.follow_pick = True
-        self._syncing = True
-        try:
-            self.follow_box.value = True
-        finally:
-            self._syncing = False
+        with self._route:
+            self.broke_away = False
+            self.follow_pick = True
+            self._syncing = True
+            try:
+                self.follow_box.value = True
+            finally:
+                self._syncing = False
 
     def _on_presenter(self, event: Any) -> None:
         which = event.target.value
-        if which == "Present":
-            if not self.is_presenter:
-                self.cs.run.adopt(self.own_run)
-            self.is_presenter = True
-            self.cs.set_presenter(True)
-        elif which == "Stop presenting":
-            if self.is_presenter:
-                self.own_run.adopt(self.cs.run)
-            self.is_presenter = False
-            self.cs.set_presenter(False)
-        else:
-            self.cs.next()
+        with self._route:
+            if which == "Present":
+                if not self.is_presenter:
+                    self.cs.run.adopt(self.own_run)
+                self.is_presenter = True
+                self.cs.set_presenter(True)
+            elif which == "Stop presenting":
+                if self.is_presenter:
+                    self.own_run.adopt(self.cs.run)
+                self.is_presenter = False
+                self.cs.set_presenter(False)
+            else:
+                self.cs.next()
 
     def _on_run_button(self, event: Any) -> None:
         which = event.target.value
-        self._leave_class()
-        if which == "Pause":
-            self.run.playing = False
-        elif which == "Play":
-            if self.run.error:
-                self.client.add_notification(
-                    "Paused after an error", self.run.error + " Press Reset.", color="red"
-                )
-            self.run.playing = True
-        elif which == "Reset":
-            with self.run.lock:
-                self.run.reset()
-                self.run.speed = 1.0
+        with self._writing() as run:
+            if which == "Pause":
+                run.pause()
+            elif which == "Play":
+                try:
+                    run.play()
+                except SimulationError as exc:
+                    self.client.add_notification("Paused after an error", str(exc), color="red")
+            elif which == "Reset":
+                run.reset(speed=1.0)
+        if which == "Reset":
             self._syncing = True
             try:
                 self.speed.value = 1.0
             finally:
                 self._syncing = False
             self._sync_inputs()
-        self.run.version += 1
         self._update_status()
 
     def _on_speed(self, event: Any) -> None:
         if self._syncing or getattr(event, "client_id", 0) is None:
             return
-        self._leave_class()
         try:
-            self.run.set_speed(float(self.speed.value))
+            with self._writing() as run:
+                run.set_speed(float(self.speed.value))
         except ParamError as exc:
             self.client.add_notification("Speed rejected", str(exc), color="red")
 
     def _on_action(self, name: str) -> None:
-        self._leave_class()
         try:
-            self.run.apply_action(name)
-        except (ValueError, SimulationError) as exc:
+            with self._writing() as run:
+                run.apply_action(name)
+        except LabError as exc:
             self.client.add_notification("Action failed", str(exc), color="red")
         self._sync_inputs()
+
+    def _on_task(self, task: Task, md: Any) -> None:
+        """Long work (a reproduction) on a thread of its own, its progress shown in the tab."""
+        if task.name in self._tasks_running:
+            self.client.add_notification(task.label, "Already running; please wait.")
+            return
+        self._tasks_running.add(task.name)
+        params = self.run.params
+        md.visible = True
+        md.content = f"*{task.label}: starting…*"
+
+        def progress(fraction: float, text: str) -> None:
+            md.content = f"*{task.label}: {100 * fraction:.0f} % · {text}*"
+
+        def work() -> None:
+            try:
+                md.content = task.run(params, progress)
+            except Exception as exc:  # reported in the tab; the lab goes on
+                log.exception("task %s failed in lesson %s", task.name, self.lesson.id)
+                md.content = f"**{task.label} failed:** {type(exc).__name__}: {exc}"
+            finally:
+                self._tasks_running.discard(task.name)
+
+        threading.Thread(target=work, name=f"task-{task.name}", daemon=True).start()
 
     def _update_status(self) -> None:
         run = self.run
@@ -409,9 +449,7 @@ class Session:
                     readouts = run.lesson.readouts(state, params) if show else None
                 except Exception as exc:  # a broken readout must not freeze this tab silently
                     log.exception("readouts failed in lesson %s", self.lesson.id)
-                    if not run.error:
-                        run.error = f"the readouts failed ({type(exc).__name__}: {exc})"
-                    run.playing = False
+                    run.fail(f"the readouts failed ({type(exc).__name__}: {exc})")
                     readouts = {}
             with self.client.atomic():
                 self.view.slow_frame = show
@@ -420,8 +458,7 @@ class Session:
                         self.lesson.draw(self.view, self.handles, state, params, run.history)
                     except Exception as exc:  # a broken view must not take the loop down
                         log.exception("draw failed in lesson %s", self.lesson.id)
-                        run.error = f"drawing failed ({type(exc).__name__}: {exc})"
-                        run.playing = False
+                        run.fail(f"drawing failed ({type(exc).__name__}: {exc})")
                 if show:
                     self.view.send_plots()  # data set on fast frames since the last slow one
                 if readouts is not None:
@@ -605,9 +642,3 @@ class Lab:
             except Exception:
                 log.debug("viser stop failed", exc_info=True)
         self.servers.clear()
-
-
-def finite_or_none(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

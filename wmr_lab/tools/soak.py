@@ -350,7 +350,7 @@ async def _soak(
         if not await wait_until(lambda: n_sessions() == long_lived, 60.0):
             failures.append(f"only {n_sessions()} of {long_lived} long-lived sessions opened")
         for s in sessions():
-            s.run.playing = True
+            s.run.play()
 
         async def one_wave(n: int) -> int:
             batch = [SyntheticClient(url) for _ in range(n)]
