@@ -303,92 +303,15 @@ def test_action_applies(lesson_id: str, action_name: str) -> None:
 # --- view against a recording fake scene ----------------------------------------------------
 
 
-class FakeHandle:
-    """A scene/GUI handle stand-in: accepts attribute assignment, validates the values."""
-
-    def __init__(self, recorder: Recorder, kind: str, name: str | None) -> None:
-        object.__setattr__(self, "_recorder", recorder)
-        object.__setattr__(self, "_kind", kind)
-        object.__setattr__(self, "_name", name)
-        object.__setattr__(self, "_values", {})
-
-    def __setattr__(self, attr: str, value: Any) -> None:
-        where = f"{self._kind}({self._name!r}).{attr}"
-        if attr in ("position", "wxyz"):
-            arr = np.asarray(value, dtype=float)
-            assert arr.shape == ((3,) if attr == "position" else (4,)), f"{where}: {arr.shape}"
-            assert np.all(np.isfinite(arr)), f"{where} not finite: {value!r}"
-            if attr == "wxyz":
-                assert abs(np.linalg.norm(arr) - 1.0) < 1e-6, f"{where} not a unit quaternion"
-        elif attr == "points":
-            arr = np.asarray(value, dtype=float)
-            assert np.all(np.isfinite(arr)), f"{where} not finite"
-            if self._kind in ("add_line_segments", "add_arrows"):
-                assert arr.ndim == 3 and arr.shape[1:] == (2, 3), f"{where}: {arr.shape}"
-            assert arr.size <= 3 * 200_000, f"{where}: unbounded size {arr.shape}"
-        elif attr == "data":
-            assert isinstance(value, tuple | list) and len(value) >= 2, f"{where}: {value!r}"
-            arrays = [np.asarray(a, dtype=float) for a in value]
-            lengths = {a.shape for a in arrays}
-            assert len(lengths) == 1, f"{where}: unequal series lengths {lengths}"
-            assert arrays[0].ndim == 1 and len(arrays[0]) >= 2, f"{where}: fewer than 2 points"
-            assert len(arrays[0]) <= 20_000, f"{where}: unbounded plot size"
-        elif attr == "visible":
-            assert isinstance(value, bool | np.bool_), f"{where}: {value!r} is not a bool"
-        elif attr in ("text", "content"):
-            assert isinstance(value, str), f"{where}: {value!r} is not a str"
-        self._recorder.assignments += 1
-        self._values[attr] = value
-
-    def __getattr__(self, attr: str) -> Any:
-        values = object.__getattribute__(self, "_values")
-        if attr in values:
-            return values[attr]
-        if attr.startswith("__"):
-            raise AttributeError(attr)
-        # any method (on_update, on_click, remove, ...) is a no-op returning a handle
-        return self._recorder.method(f"{self._kind}.{attr}")
-
-    def __enter__(self) -> FakeHandle:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        return None
-
-
-class Recorder:
-    """A fake ``scene``/``gui``: records every ``add_*`` call, returns :class:`FakeHandle`."""
-
-    def __init__(self) -> None:
-        self.adds: list[tuple[str, str | None]] = []
-        self.assignments = 0
-
-    def method(self, kind: str) -> Any:
-        def call(*args: Any, **kwargs: Any) -> Any:
-            name = args[0] if args and isinstance(args[0], str) else kwargs.get("name")
-            if kind.split(".")[-1].startswith("add_"):
-                self.adds.append((kind, name))
-            if kind.endswith(("on_update", "on_click")):
-                return lambda fn: fn
-            return FakeHandle(self, kind.split(".")[-1], name)
-
-        return call
-
-    def __getattr__(self, attr: str) -> Any:
-        if attr.startswith("__"):
-            raise AttributeError(attr)
-        return self.method(attr)
-
-
-def fake_view() -> tuple[ViewContext, Recorder]:
-    rec = Recorder()
+def fake_view(fake_scene: Any) -> tuple[ViewContext, Any]:
+    rec = fake_scene()
     return ViewContext(scene=rec, gui=rec, client=rec), rec
 
 
 @pytest.mark.parametrize("lesson_id", IDS)
-def test_build_and_draw_with_fake_scene(lesson_id: str) -> None:
+def test_build_and_draw_with_fake_scene(lesson_id: str, fake_scene: Any) -> None:
     lesson = lesson_of(lesson_id)
-    view, rec = fake_view()
+    view, rec = fake_view(fake_scene)
     run = LessonRun(lesson, record_dt=1.0 / 60.0, max_records=4000)
     handles = lesson.build(view, run.params)
     names = [name for _, name in rec.adds]

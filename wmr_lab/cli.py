@@ -1,6 +1,8 @@
-"""The ``wmr-lab`` command: ``serve``, ``check``, ``reproduce``, ``demo``.
+"""The ``wmr-lab`` command: ``serve``, ``check``, ``reproduce``, ``demo``, ``bench``.
 
-``python serve.py [options]`` is the same as ``wmr-lab serve [options]``.
+``python serve.py [options]`` is the same as ``wmr-lab serve [options]``. A mistake the user
+made (a typo in a demo, an unknown lesson, a bad value) prints one line that says where and
+what, with the nearest valid name, and exits with 2; ``--debug`` shows the traceback too.
 """
 
 from __future__ import annotations
@@ -11,6 +13,27 @@ import logging
 import signal
 import sys
 import time
+import traceback
+from pathlib import Path
+
+from wmr_lab.physics.errors import LabError
+
+
+def _where(exc: BaseException, source: str | None) -> str:
+    """``lessons/demos/x.py:12: `` for the deepest frame of ``source`` in the traceback."""
+    if not source:
+        return ""
+    want = Path(source).resolve()
+    frames = [
+        f for f in traceback.extract_tb(exc.__traceback__) if Path(f.filename).resolve() == want
+    ]
+    if not frames:
+        return f"{source}: "
+    try:
+        shown = want.relative_to(Path.cwd())
+    except ValueError:
+        shown = want
+    return f"{shown}:{frames[-1].lineno}: "
 
 
 def _is_loopback(host: str) -> bool:
@@ -44,9 +67,8 @@ def serve(argv: list[str]) -> int:
 
     lessons = registry.all_lessons()
     ids = [lesson.id for lesson in lessons]
-    if args.lesson is not None and args.lesson not in ids:
-        print(f"wmr-lab: unknown lesson {args.lesson!r}; known: {', '.join(ids)}", file=sys.stderr)
-        return 2
+    if args.lesson is not None:
+        registry.get(args.lesson)  # an unknown id: one line naming the nearest known one
     t0 = time.perf_counter()
     import uvicorn
 
@@ -142,11 +164,7 @@ def check(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="wmr-lab check", description="Run lesson checks.")
     parser.add_argument("lesson", nargs="?", default=None, help="one lesson id (default: all)")
     args = parser.parse_args(argv)
-    try:
-        rows = run_checks(args.lesson)
-    except KeyError as exc:
-        print(f"wmr-lab: {exc.args[0]}", file=sys.stderr)
-        return 2
+    rows = run_checks(args.lesson)
     print(format_table(rows))
     failed = [r for r in rows if not r.passed]
     print(f"{len(rows) - len(failed)} passed, {len(failed)} failed")
@@ -174,24 +192,26 @@ def demo(argv: list[str]) -> int:
     except ValueError as exc:
         print(f"wmr-lab: {exc}", file=sys.stderr)
         return 2
-    if args.headless:
-        run, d = demos.run_headless(module)
-        for line in d.log:
-            print(line)
-        print(f"demo finished at t = {run.t:.2f} s; readouts:")
-        for k, val in run.readouts().items():
-            print(f"  {k} = {val}")
-        return 0
-    driver = demos.HttpDriver(args.url, module.LESSON, token=args.token)
+    source = getattr(module, "__file__", None)
     try:
+        if args.headless:
+            run, d = demos.run_headless(module)
+            for line in d.log:
+                print(line)
+            print(f"demo finished at t = {run.t:.2f} s; readouts:")
+            for k, val in run.readouts().items():
+                print(f"  {k} = {val}")
+            return 0
+        driver = demos.HttpDriver(args.url, module.LESSON, token=args.token)
         driver._call("PUT", driver._l("/presenter"), {"on": True})
         d = demos.Demo(driver, module.LESSON)
-        for_log = d.log
         module.run(d)
-    except (OSError, ValueError) as exc:
-        print(f"wmr-lab: demo failed: {exc}", file=sys.stderr)
+    except (LabError, OSError, ValueError) as exc:
+        if _DEBUG:
+            raise
+        print(f"wmr-lab: {_where(exc, source)}demo failed: {exc}", file=sys.stderr)
         return 1
-    for line in for_log:
+    for line in d.log:
         print(line)
     return 0
 
@@ -211,17 +231,34 @@ COMMANDS = {
 }
 
 
+_DEBUG = False
+
+
 def main(argv: list[str] | None = None) -> int:
+    global _DEBUG
     argv = list(sys.argv[1:] if argv is None else argv)
+    _DEBUG = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     if not argv or argv[0] in ("-h", "--help"):
-        print("usage: wmr-lab {" + ",".join(COMMANDS) + "} [options]")
+        print("usage: wmr-lab {" + ",".join(COMMANDS) + "} [options] [--debug]")
         return 0 if argv else 2
     cmd, rest = argv[0], argv[1:]
     if cmd not in COMMANDS:
-        print(f"wmr-lab: unknown command {cmd!r}; one of {', '.join(COMMANDS)}", file=sys.stderr)
+        from wmr_lab.physics.errors import did_you_mean
+
+        hint = did_you_mean(cmd, COMMANDS)
+        print(
+            f"wmr-lab: unknown command {cmd!r}{hint}; one of {', '.join(COMMANDS)}", file=sys.stderr
+        )
         return 2
-    return COMMANDS[cmd](rest)
+    try:
+        return COMMANDS[cmd](rest)
+    except LabError as exc:
+        if _DEBUG:
+            raise
+        print(f"wmr-lab: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

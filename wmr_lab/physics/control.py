@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from wmr_lab.physics._validate import finite
 from wmr_lab.physics.integrate import integrate_reference
 from wmr_lab.physics.omni import body_to_world, world_to_body
 from wmr_lab.physics.platform import (
@@ -84,18 +85,7 @@ KI_DEFAULT = 0.1
 Ref = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
-def _finite(name: str, value, positive: bool = False, nonneg: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if positive and v <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-    if nonneg and v < 0.0:
-        raise ValueError(f"{name} must be >= 0, got {value!r}")
-    return v
+_finite = finite
 
 
 def _wrap(a: float) -> float:

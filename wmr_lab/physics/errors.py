@@ -41,6 +41,10 @@ class UnknownNameError(LabError, KeyError):
     """A lesson, action, demo or exercise that does not exist; the message names the known ones."""
 
 
+class BusyError(LabError, RuntimeError):
+    """The thing asked for is already under way (a demo on this lesson, a long task)."""
+
+
 class SimulationError(LabError, RuntimeError):
     """The lesson's physics raised or produced a non-finite state; the run is paused."""
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmr_lab.physics._scipy import brentq, minimize_scalar
+from wmr_lab.physics._validate import finite, sinc
 from wmr_lab.physics.slip import slip_ratio
 
 __all__ = [
@@ -63,14 +64,7 @@ _EPS = float(np.finfo(float).eps)
 
 
 # --------------------------------------------------------------------------- argument checks
-def _finite(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return v
+_finite = finite
 
 
 def _positive(name: str, value: float) -> float:
@@ -100,14 +94,6 @@ def _method(method: str) -> str:
     return method
 
 
-def _sinc(u: float) -> float:
-    """sin(u)/u, exact to double precision also for |u| -> 0 (series below 1e-4)."""
-    if abs(u) < 1e-4:
-        u2 = u * u
-        return 1.0 - u2 / 6.0 + u2 * u2 / 120.0
-    return math.sin(u) / u
-
-
 def _arc(x: float, y: float, heading: float, v: float, yaw_rate: float, dt: float):
     """Exact pose after dt moving at constant speed v and yaw rate along heading (an arc).
 
@@ -115,7 +101,7 @@ def _arc(x: float, y: float, heading: float, v: float, yaw_rate: float, dt: floa
     sin(a + 2u) - sin(a) = 2 cos(a + u) sin(u); finite and exact as w -> 0 (straight line).
     """
     u = 0.5 * yaw_rate * dt
-    chord = v * dt * _sinc(u)
+    chord = v * dt * sinc(u)
     mid = heading + u
     return x + chord * math.cos(mid), y + chord * math.sin(mid), heading + 2.0 * u
 

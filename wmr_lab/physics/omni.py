@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from wmr_lab.physics._validate import finite_array, sinc
 from wmr_lab.physics.errors import SingularConfigurationError
 
 __all__ = [
@@ -93,32 +94,22 @@ FloatArray = NDArray[np.float64]
 # --------------------------------------------------------------------------- validation
 
 
-def _finite_array(value: ArrayLike, name: str) -> FloatArray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be numeric, got {value!r}") from exc
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite (no NaN or inf), got {value!r}")
-    return arr
-
-
-def _finite_scalar(value: ArrayLike, name: str) -> float:
-    arr = _finite_array(value, name)
+def _finite_scalar(name: str, value: ArrayLike) -> float:
+    arr = finite_array(name, value)
     if arr.ndim != 0:
         raise ValueError(f"{name} must be a scalar, got shape {arr.shape}")
     return float(arr)
 
 
-def _positive_scalar(value: ArrayLike, name: str) -> float:
-    x = _finite_scalar(value, name)
+def _positive_scalar(name: str, value: ArrayLike) -> float:
+    x = _finite_scalar(name, value)
     if x <= 0.0:
         raise ValueError(f"{name} must be > 0 (a length in metres), got {x!r}")
     return x
 
 
 def _vector(value: ArrayLike, name: str, n: int) -> FloatArray:
-    arr = _finite_array(value, name)
+    arr = finite_array(name, value)
     if arr.shape != (n,):
         raise ValueError(f"{name} must have shape ({n},), got shape {arr.shape}")
     return arr
@@ -126,7 +117,7 @@ def _vector(value: ArrayLike, name: str, n: int) -> FloatArray:
 
 def _per_wheel(value: ArrayLike, name: str, n: int) -> FloatArray:
     """A scalar broadcast to n wheels, or an array of shape (n,)."""
-    arr = _finite_array(value, name)
+    arr = finite_array(name, value)
     if arr.ndim == 0:
         return np.full(n, float(arr))
     if arr.shape != (n,):
@@ -172,9 +163,9 @@ def world_to_body(psi: float, xdot: ArrayLike, ydot: ArrayLike) -> tuple[FloatAr
     (u, v) = Rot(-psi) (xdot, ydot):  u = xdot cos psi + ydot sin psi,
     v = -xdot sin psi + ydot cos psi.  Vectorised over xdot, ydot.
     """
-    p = _finite_scalar(psi, "psi")
-    x = _finite_array(xdot, "xdot")
-    y = _finite_array(ydot, "ydot")
+    p = _finite_scalar("psi", psi)
+    x = finite_array("xdot", xdot)
+    y = finite_array("ydot", ydot)
     c, s = math.cos(p), math.sin(p)
     return c * x + s * y, -s * x + c * y
 
@@ -185,9 +176,9 @@ def body_to_world(psi: float, u: ArrayLike, v: ArrayLike) -> tuple[FloatArray, F
     (xdot, ydot) = Rot(psi) (u, v):  xdot = u cos psi - v sin psi,
     ydot = u sin psi + v cos psi.  Vectorised over u, v.
     """
-    p = _finite_scalar(psi, "psi")
-    uu = _finite_array(u, "u")
-    vv = _finite_array(v, "v")
+    p = _finite_scalar("psi", psi)
+    uu = finite_array("u", u)
+    vv = finite_array("v", v)
     c, s = math.cos(p), math.sin(p)
     return c * uu - s * vv, s * uu + c * vv
 
@@ -207,10 +198,10 @@ def omni_wheel_centre_velocity(
     drive direction, ``v_axle`` along the axle.  alpha = pi/2 gives (r theta_dot, sigma).
     Vectorised (numpy broadcasting).
     """
-    rr = _positive_scalar(r, "r")
-    td = _finite_array(theta_dot, "theta_dot")
-    sg = _finite_array(sigma, "sigma")
-    al = _finite_array(alpha, "alpha")
+    rr = _positive_scalar("r", r)
+    td = finite_array("theta_dot", theta_dot)
+    sg = finite_array("sigma", sigma)
+    al = finite_array("alpha", alpha)
     return rr * td + sg * np.cos(al), sg * np.sin(al)
 
 
@@ -225,10 +216,10 @@ def omni_wheel_rates(
     |sin(alpha)| < ``SIN_ALPHA_MIN``: the free barrel direction is then the drive
     direction, sideways (axle) motion is impossible and theta_dot is not determined.
     """
-    rr = _positive_scalar(r, "r")
-    vd = _finite_array(v_drive, "v_drive")
-    va = _finite_array(v_axle, "v_axle")
-    al = _check_alpha(_finite_array(alpha, "alpha"))
+    rr = _positive_scalar("r", r)
+    vd = finite_array("v_drive", v_drive)
+    va = finite_array("v_axle", v_axle)
+    al = _check_alpha(finite_array("alpha", alpha))
     sigma = va / np.sin(al)
     theta_dot = (vd - va * _cot(al)) / rr
     return theta_dot, sigma
@@ -263,11 +254,11 @@ class WheelGeometry:
 def _wheel_arrays(
     positions: ArrayLike, drive_dirs: ArrayLike, alpha: ArrayLike
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    p = _finite_array(positions, "positions")
+    p = finite_array("positions", positions)
     if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 1:
         raise ValueError(f"positions must have shape (N, 2) with N >= 1, got shape {p.shape}")
     n = p.shape[0]
-    d = _finite_array(drive_dirs, "drive_dirs")
+    d = finite_array("drive_dirs", drive_dirs)
     if d.shape != (n, 2):
         raise ValueError(f"drive_dirs must have shape ({n}, 2) like positions, got {d.shape}")
     norms = np.linalg.norm(d, axis=1)
@@ -311,7 +302,7 @@ def wheel_matrix(
     rad = _per_wheel(radii, "radii", n)
     if np.any(rad <= 0.0):
         raise ValueError(f"radii must be > 0 (wheel radius in metres), got {rad}")
-    ps = _finite_scalar(psi, "psi")
+    ps = _finite_scalar("psi", psi)
     e = d - _cot(al)[:, None] * a
     zxp = np.column_stack([-p[:, 1], p[:, 0]])
     body = np.column_stack([e, np.sum(e * zxp, axis=1)]) / rad[:, None]
@@ -334,7 +325,7 @@ def wheel_sliding_matrix(
     depend on the wheel radius.
     """
     p, _d, a, al = _wheel_arrays(positions, drive_dirs, alpha)
-    ps = _finite_scalar(psi, "psi")
+    ps = _finite_scalar("psi", psi)
     zxp = np.column_stack([-p[:, 1], p[:, 0]])
     body = np.column_stack([a, np.sum(a * zxp, axis=1)]) / np.sin(al)[:, None]
     return body @ _world_map(ps)
@@ -342,7 +333,7 @@ def wheel_sliding_matrix(
 
 def numerical_rank(m: ArrayLike, rtol: float = SINGULAR_RTOL) -> int:
     """Number of singular values of ``m`` above ``rtol`` times the largest one."""
-    arr = _finite_array(m, "m")
+    arr = finite_array("m", m)
     if arr.ndim != 2:
         raise ValueError(f"m must be a 2-D matrix, got shape {arr.shape}")
     s = np.linalg.svd(arr, compute_uv=False)
@@ -379,7 +370,7 @@ def solve_body_velocity(w: ArrayLike, theta_dot: ArrayLike) -> BodyVelocitySolut
     orthogonal to the column space of W: the wheel-rate mismatch the wheels must absorb
     as slip.  Generalises the inverse of [R] (slide 16) to N > 3 wheels.
     """
-    wm = _finite_array(w, "W")
+    wm = finite_array("W", w)
     if wm.ndim != 2 or wm.shape[1] != 3 or wm.shape[0] < 1:
         raise ValueError(f"W must have shape (N, 3), got shape {wm.shape}")
     td = _vector(theta_dot, "theta_dot", wm.shape[0])
@@ -406,7 +397,7 @@ def three_wheel_geometry(L: ArrayLike, r: float, alpha: ArrayLike = math.pi / 2)
     alpha (scalar or per wheel).
     """
     ll = _vector(L, "L", 3)
-    rr = _positive_scalar(r, "r")
+    rr = _positive_scalar("r", r)
     al = _check_alpha(_per_wheel(alpha, "alpha", 3))
     a = np.column_stack([np.cos(BETA), np.sin(BETA)])
     d = np.column_stack([-np.sin(BETA), np.cos(BETA)])
@@ -437,7 +428,7 @@ def omni_matrix(
     :func:`singular_geometry` and :func:`body_velocity`.
     """
     g = three_wheel_geometry(L, r, alpha)
-    return g.matrix(_finite_scalar(psi, "psi"))
+    return g.matrix(_finite_scalar("psi", psi))
 
 
 def _null_twist_text(n: FloatArray) -> str:
@@ -477,7 +468,7 @@ def omni_det(L: ArrayLike, r: float, alpha: ArrayLike = math.pi / 2) -> float:
     det blockdiag(Rot(-psi), 1) = 1.
     """
     ll = _vector(L, "L", 3)
-    rr = _positive_scalar(r, "r")
+    rr = _positive_scalar("r", r)
     al = _check_alpha(_per_wheel(alpha, "alpha", 3))
     return float(np.dot(ll, _three_wheel_det_terms(al)) / rr**3)
 
@@ -525,7 +516,7 @@ def _diagnose_three_wheel(m: FloatArray, ll: FloatArray, al: FloatArray) -> str 
 
 
 def _check_square3(m: ArrayLike, name: str) -> FloatArray:
-    arr = _finite_array(m, name)
+    arr = finite_array(name, m)
     if arr.shape != (3, 3):
         raise ValueError(
             f"{name} must be a 3 x 3 matrix, got shape {arr.shape} (use solve_body_velocity "
@@ -597,7 +588,7 @@ def sliding_matrix(L: ArrayLike, *, psi: float = 0.0, alpha: ArrayLike = math.pi
     depend on r).
     """
     g = three_wheel_geometry(L, 1.0, alpha)
-    return g.sliding(_finite_scalar(psi, "psi"))
+    return g.sliding(_finite_scalar("psi", psi))
 
 
 def unreachable_motion(
@@ -662,7 +653,7 @@ def omni_step(
     """
     ps = _vector(pose, "pose", 3).tolist()
     td = _vector(theta_dot, "theta_dot", 3).tolist()
-    step = _finite_scalar(dt, "dt")
+    step = _finite_scalar("dt", dt)
     if step < 0.0:
         raise ValueError(f"dt must be >= 0 (seconds), got {step!r}")
     key_l, key_a, key_r = _key3(L), _key3(alpha), _key3(r)
@@ -673,20 +664,12 @@ def omni_step(
     u, v, w = (row[0] * td[0] + row[1] * td[1] + row[2] * td[2] for row in rows)
     x = w * step
     h = 0.5 * x
-    a_coef = _sinc(x)
-    b_coef = math.sin(h) * _sinc(h)
+    a_coef = sinc(x)
+    b_coef = math.sin(h) * sinc(h)
     bx = step * (a_coef * u - b_coef * v)
     by = step * (b_coef * u + a_coef * v)
     c, s = math.cos(ps[2]), math.sin(ps[2])
     return np.array([ps[0] + c * bx - s * by, ps[1] + s * bx + c * by, ps[2] + x])
-
-
-def _sinc(u: float) -> float:
-    """sin(u)/u, exact to double precision also for |u| -> 0 (series below 1e-4)."""
-    if abs(u) < 1e-4:
-        u2 = u * u
-        return 1.0 - u2 / 6.0 + u2 * u2 / 120.0
-    return math.sin(u) / u
 
 
 # --------------------------------------------------------------------------- mecanum
@@ -709,9 +692,9 @@ def mecanum_geometry(half_length: float, half_width: float, r: float) -> WheelGe
         theta_dot_RR = (u - v + (lx + ly) omega) / r
         theta_dot_RL = (u + v - (lx + ly) omega) / r
     """
-    lx = _positive_scalar(half_length, "half_length")
-    ly = _positive_scalar(half_width, "half_width")
-    rr = _positive_scalar(r, "r")
+    lx = _positive_scalar("half_length", half_length)
+    ly = _positive_scalar("half_width", half_width)
+    rr = _positive_scalar("r", r)
     pos = np.array([[lx, ly], [lx, -ly], [-lx, -ly], [-lx, ly]])
     drive = np.tile([1.0, 0.0], (4, 1))
     q = math.pi / 4

@@ -8,7 +8,6 @@ its range, and changes nothing. Only named validation failures are 4xx.
 
 from __future__ import annotations
 
-import math
 import threading
 from typing import Annotated, Any
 
@@ -20,12 +19,8 @@ from wmr_lab.lab import demo as demos
 from wmr_lab.lab.classroom import Classroom, ClassSession
 from wmr_lab.lab.lesson import ParamError
 from wmr_lab.lab.runner import SimulationError
-
-
-def _clean(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
+from wmr_lab.physics._validate import finite_or_none
+from wmr_lab.physics.errors import BusyError
 
 
 class SpeedBody(BaseModel):
@@ -60,7 +55,7 @@ class DemoRunner:
         lesson_id = module.LESSON
         old = self.threads.get(lesson_id)
         if old is not None and old.is_alive():
-            raise HTTPException(409, f"a demo is already running on lesson '{lesson_id}'")
+            raise BusyError(f"a demo is already running on lesson '{lesson_id}'")
         stop = threading.Event()
         driver = demos.RunDriver(cs.run, live=True, class_session=cs, stop_event=stop)
         demo = demos.Demo(driver, lesson_id)
@@ -127,7 +122,7 @@ def make_router(classroom: Classroom, runner: DemoRunner) -> APIRouter:
                 "caption": cs.caption,
                 "presenter": cs.presenter,
                 "demo": cs.demo_name,
-                "state": {k: _clean(v) for k, v in run.state_dict().items()},
+                "state": {k: finite_or_none(v) for k, v in run.state_dict().items()},
             }
 
     @router.get("/lessons/{lesson_id}/params")
@@ -151,7 +146,7 @@ def make_router(classroom: Classroom, runner: DemoRunner) -> APIRouter:
             values = cs_of(lesson_id).run.readouts()
         except SimulationError as exc:
             raise HTTPException(409, str(exc)) from None
-        return {k: _clean(v) for k, v in values.items()}
+        return {k: finite_or_none(v) for k, v in values.items()}
 
     @router.get("/lessons/{lesson_id}/state")
     def get_state(lesson_id: str) -> dict[str, Any]:
@@ -283,7 +278,10 @@ def make_router(classroom: Classroom, runner: DemoRunner) -> APIRouter:
     def start_demo(name: str) -> dict[str, Any]:
         """Run a registered demo on its lesson's class session (presenter mode on)."""
         module = demo_of(name)
-        runner.start(name, module, cs_of(module.LESSON))
+        try:
+            runner.start(name, module, cs_of(module.LESSON))
+        except BusyError as exc:
+            raise HTTPException(409, str(exc)) from None
         return demo_status(name)
 
     @router.post("/demos/{name}/step")

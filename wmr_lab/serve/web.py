@@ -33,12 +33,6 @@ from wmr_lab.serve.guard import Guard
 STATIC_DIR = Path(__file__).resolve().parents[2] / "static"
 
 
-def _num(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
-
-
 def _json_safe(x: Any) -> Any:
     """Replace what JSON cannot carry (NaN, ±inf, exceptions) by readable strings."""
     if isinstance(x, float) and not math.isfinite(x):
