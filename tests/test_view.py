@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wmr_lab import view as v
+from wmr_lab.view import scene as v
 from wmr_lab.lab.runner import History
 
 

@@ -130,7 +130,7 @@ def serve(argv: list[str]) -> int:
         host=args.host,
         port=args.port,
         log_level="warning",
-        timeout_graceful_shutdown=0.5,
+        timeout_graceful_shutdown=0.5,  # type: ignore[arg-type]  # uvicorn takes a float
         lifespan="on",
     )
     server = uvicorn.Server(config)

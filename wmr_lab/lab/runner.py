@@ -141,6 +141,8 @@ class LessonRun:
         self._speed = 1.0
         self._error: str | None = None
         self._version = 0  # bumped on every change a viewer must redraw
+        self._params: Params = self.lesson.defaults()
+        self.t = 0.0
         self.reset(params)
 
     # --- what the run is doing (read-only outside) ---------------------------------------

@@ -45,6 +45,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -269,6 +270,9 @@ class PIDController:
     Ki: float | tuple[float, float, float] = KI_DEFAULT
     n_internal: int = field(default=3, init=False)
     name: str = field(default="pid", init=False)
+    _Kp: np.ndarray = field(init=False, repr=False, compare=False)
+    _Kv: np.ndarray = field(init=False, repr=False, compare=False)
+    _Ki: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for nm in ("Kp", "Kv", "Ki"):
@@ -302,6 +306,8 @@ class ModelBasedController:
     Kv: float | tuple[float, float, float] = KV_DEFAULT
     n_internal: int = field(default=0, init=False)
     name: str = field(default="model_based", init=False)
+    _Kp: np.ndarray = field(init=False, repr=False, compare=False)
+    _Kv: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for nm in ("Kp", "Kv"):
@@ -347,7 +353,7 @@ def pid_damping(
     complex pair.  The model-based controller gives ``zeta = Kv / (2 sqrt(Kp))`` instead.
     """
     p = params or PlatformParams()
-    out = {}
+    out: dict[str, Any] = {}
     for k, ax in enumerate(("x", "y", "psi")):
         m = float(p.M_star[k, k])
         roots = np.roots([m, Kv, Kp, Ki])

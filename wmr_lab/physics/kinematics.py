@@ -715,7 +715,8 @@ def axle_mismatch(wheelbase: float, track: float, left: float, right: float) -> 
     else:
         radius = l * math.cos(theta) / s
         icr = (0.0, radius)
-        dists = tuple(abs(-l * math.cos(a) + (radius - y) * math.sin(a)) for y, a in wheels)
+        d0, d1 = (abs(-l * math.cos(a) + (radius - y) * math.sin(a)) for y, a in wheels)
+        dists = (d0, d1)
     # where the front axle lines cross the rear axle line x = 0: y = y_i + l cot(phi_i)
     sl, sr = math.sin(left), math.sin(right)
     if sl == 0.0 and sr == 0.0:

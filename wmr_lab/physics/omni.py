@@ -542,7 +542,7 @@ def body_velocity(R: ArrayLike, theta_dot: ArrayLike) -> FloatArray:
         raise SingularConfigurationError("R is the zero matrix: no wheel sees any motion")
     if s[-1] <= SINGULAR_RTOL * s[0]:
         raise SingularConfigurationError(_singular_reason(m, u, s, vt))
-    return np.linalg.solve(m, td)
+    return np.asarray(np.linalg.solve(m, td), dtype=float)
 
 
 def _singular_reason(m: FloatArray, u: FloatArray, s: FloatArray, vt: FloatArray) -> str:
@@ -615,11 +615,12 @@ def unreachable_motion(
 def _key3(value: ArrayLike) -> tuple[float, ...] | None:
     """Hashable float tuple of a scalar or a length-3 sequence (None if not that shape)."""
     try:
-        if isinstance(value, int | float) or np.ndim(value) == 0:
-            return (float(value),)  # type: ignore[arg-type]
-        if np.ndim(value) != 1 or len(value) != 3:  # type: ignore[arg-type]
+        arr = np.asarray(value, dtype=float)
+        if arr.ndim == 0:
+            return (float(arr),)
+        if arr.shape != (3,):
             return None
-        return tuple(float(x) for x in value)  # type: ignore[union-attr]
+        return tuple(float(x) for x in arr)
     except (TypeError, ValueError):
         return None
 

@@ -224,6 +224,11 @@ class AdhesionCurve(Protocol):
 
 
 class _CurveMixin:
+    @property
+    def _peak_info(self) -> tuple[tuple[float, float], bool]:
+        """((lam_star, mu_star), has_peak): each curve computes it (a cached property)."""
+        raise NotImplementedError
+
     def peak(self) -> tuple[float, float]:
         """(lam_star, mu_star) on the positive side; (1.0, mu(1.0)) if there is no interior peak."""
         return self._peak

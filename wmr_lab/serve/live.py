@@ -14,6 +14,7 @@ This is wiring: it is the only module besides ``view`` helpers that touches vise
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import logging
 import socket
@@ -69,7 +70,7 @@ def port_is_free(host: str, port: int) -> bool:
     return True
 
 
-def _slider_value(param: Param, value: float) -> float:
+def _slider_value(param: Param, value: Any) -> float:
     """The value the slider shows (degrees for angles), without float noise (29.999999999…)."""
     return float(f"{float(value) * param.display_scale:.10g}")
 
@@ -554,10 +555,8 @@ class Lab:
                 raise PortInUseError(port, f"viewer of lesson '{lesson.id}'", "--viser-port")
             server.gui.configure_theme(show_share_button=False)
             server.scene.configure_environment_map(None)
-            server.on_client_connect(lambda client, lesson=lesson: self._connect(lesson, client))
-            server.on_client_disconnect(
-                lambda client, lesson=lesson: self._disconnect(lesson, client)
-            )
+            server.on_client_connect(functools.partial(self._connect, lesson))
+            server.on_client_disconnect(functools.partial(self._disconnect, lesson))
             self.servers[lesson.id] = server
         self._thread = threading.Thread(target=self._loop, name="wmr-lab-sim", daemon=True)
         self._thread.start()
