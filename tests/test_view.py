@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wmr_lab.view import scene as v
 from wmr_lab.lab.runner import History
+from wmr_lab.view import scene as v
 
 
 class Node:
@@ -181,3 +181,41 @@ def test_pose_fast_path_queues_what_the_viser_setter_queues():
             fast.position = (1.0, 2.0)
     finally:
         server.stop()
+
+
+# --- the quaternion helpers against scipy's Rotation (scipy writes (x, y, z, w)) ---------------
+def _scipy_wxyz(rot) -> np.ndarray:
+    x, y, z, w = rot.as_quat()
+    q = np.array([w, x, y, z])
+    return q if q[0] >= 0 else -q
+
+
+def _same_rotation(q: tuple[float, float, float, float], ref: np.ndarray) -> bool:
+    q = np.asarray(q)
+    return bool(np.allclose(q, ref, atol=1e-12) or np.allclose(q, -ref, atol=1e-12))
+
+
+@pytest.mark.parametrize("angle", [-2.9, -0.7, 0.0, 0.3, 1.9, 3.1])
+def test_quaternion_helpers_match_scipy(angle: float) -> None:
+    from scipy.spatial.transform import Rotation
+
+    assert _same_rotation(v.quat_yaw(angle), _scipy_wxyz(Rotation.from_euler("z", angle)))
+    for axis in "xyz":
+        ref = _scipy_wxyz(Rotation.from_euler(axis, angle))
+        assert _same_rotation(v.quat_axis(axis, angle), ref)
+    a, b = Rotation.from_euler("zyx", [angle, 0.4, -1.1]), Rotation.from_rotvec([0.2, -0.5, 0.9])
+    qa, qb = _scipy_wxyz(a), _scipy_wxyz(b)
+    assert _same_rotation(v.quat_mul(tuple(qa), tuple(qb)), _scipy_wxyz(a * b))
+
+
+def test_quat_from_matrix_matches_scipy_on_every_branch() -> None:
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(7)
+    rots = [Rotation.from_rotvec(r) for r in rng.normal(size=(200, 3))]
+    # near-half-turns about each axis exercise the x, y and z branches (w ≈ 0)
+    rots += [Rotation.from_rotvec(np.pi * 0.999 * np.eye(3)[k]) for k in range(3)]
+    for rot in rots:
+        q = v.quat_from_matrix(rot.as_matrix())
+        assert abs(np.linalg.norm(q) - 1.0) < 1e-12
+        assert _same_rotation(q, _scipy_wxyz(rot))

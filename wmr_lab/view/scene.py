@@ -142,6 +142,7 @@ def quat_yaw(yaw: float) -> tuple[float, float, float, float]:
 
 
 def quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
+    """Hamilton product a·b of quaternions (w, x, y, z): rotate by b, then by a."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
     return (
@@ -153,8 +154,35 @@ def quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, floa
 
 
 def quat_axis(axis: str, angle: float) -> tuple[float, float, float, float]:
+    """Unit quaternion (w, x, y, z) of a rotation by ``angle`` about the body axis x, y or z."""
     c, s = math.cos(angle / 2), math.sin(angle / 2)
     return {"x": (c, s, 0.0, 0.0), "y": (c, 0.0, s, 0.0), "z": (c, 0.0, 0.0, s)}[axis]
+
+
+def quat_from_matrix(
+    m: Sequence[Sequence[float]] | np.ndarray,
+) -> tuple[float, float, float, float]:
+    """Unit quaternion (w, x, y, z) of a 3×3 rotation matrix (Shepperd's method: the largest of
+    w², x², y², z² picks the branch, so no division by a small number); w ≥ 0."""
+    r = np.asarray(m, dtype=float)
+    tr = r[0, 0] + r[1, 1] + r[2, 2]
+    diag = (tr, r[0, 0], r[1, 1], r[2, 2])
+    k = int(np.argmax(diag))
+    if k == 0:
+        s = 2.0 * math.sqrt(1.0 + tr)
+        q = (0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s)
+    elif k == 1:
+        s = 2.0 * math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2])
+        q = ((r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s, (r[0, 2] + r[2, 0]) / s)
+    elif k == 2:
+        s = 2.0 * math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2])
+        q = ((r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s, (r[1, 2] + r[2, 1]) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1])
+        q = ((r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s, (r[1, 2] + r[2, 1]) / s, 0.25 * s)
+    sign = -1.0 if q[0] < 0 else 1.0
+    w, x, y, z = (sign * float(c) for c in q)
+    return (w, x, y, z)
 
 
 _AXLE_ALONG_Y = quat_axis("x", math.pi / 2)  # cylinder height axis (+Z) onto the body y axis
