@@ -103,3 +103,24 @@ def test_rejoin_flood_never_lets_a_student_write_the_class(
     assert seen & set(PRESENTER_DEG), "the presenter's writes never reached the class session"
     # and the student's writes went to their own run
     assert round(math.degrees(student.own_run.params["steer"]), 6) in set(STUDENT_DEG)
+
+
+def test_on_a_network_no_viewer_can_present(fake_scene: Any) -> None:
+    """Network mode: the viewers get no presenter buttons, and a crafted 'Present', 'Stop
+    presenting' or 'Next' message from one changes nothing."""
+    lesson = registry.get("icr")
+    lab = Lab(lessons=[lesson])
+    lab.presenter_in_viewer = False
+    cs = lab.classroom["icr"]
+    rec = fake_scene()
+    session = Session(lab, lesson, rec)
+    assert not any(name == "Presenter" for _, name in rec.adds)
+    before = (cs.presenter, cs.run.params, cs.next_event.is_set())
+    for which in ("Present", "Stop presenting", "Next ▶"):
+        session._on_presenter(SimpleNamespace(target=SimpleNamespace(value=which)))
+    assert not session.is_presenter
+    assert (cs.presenter, cs.run.params, cs.next_event.is_set()) == before
+    lab.presenter_in_viewer = True  # the positive control: loopback mode builds them
+    rec2 = fake_scene()
+    Session(lab, lesson, rec2)
+    assert any(name == "Presenter" for _, name in rec2.adds)

@@ -107,13 +107,13 @@ def serve(argv: list[str]) -> int:
         )
         return 2
     lab = Lab(host=args.host, viser_port=args.viser_port, lessons=lessons)
+    lab.presenter_in_viewer = token is None  # on a network, no viewer gets presenter buttons
     try:
         lab.check_ports()
         lab.start()
     except PortInUseError as exc:
         print(f"wmr-lab: {exc}", file=sys.stderr)
         return 2
-    lab.presenter_in_viewer = token is None
     app = create_app(lab, default_lesson=args.lesson, token=token, allowed_hosts=allowed_hosts)
     shown = lab.public_host
     print(f"WMR Lab index:  http://{shown}:{args.port}/")

@@ -212,10 +212,11 @@ class Session:
                 self.follow_box.on_update(self._on_follow)
                 rejoin = gui.add_button("Rejoin the class")
                 rejoin.on_click(lambda _e: self._rejoin())
-                present = gui.add_button_group(
-                    "Presenter", ("Present", "Stop presenting", "Next ▶")
-                )
-                present.on_click(self._on_presenter)
+                if self.lab.presenter_in_viewer:  # never on a network: viser's socket has no token
+                    present = gui.add_button_group(
+                        "Presenter", ("Present", "Stop presenting", "Next ▶")
+                    )
+                    present.on_click(self._on_presenter)
             self.view = ViewContext(scene=v.QuietScene(client.scene), gui=gui, client=client)
             v.add_ground(client.scene)
             self.handles = (
@@ -309,6 +310,8 @@ class Session:
                 self._syncing = False
 
     def _on_presenter(self, event: Any) -> None:
+        if not self.lab.presenter_in_viewer:  # a crafted message from a viewer on the network
+            return
         which = event.target.value
         with self._route:
             if which == "Present":
