@@ -5,13 +5,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import msgspec.msgpack
 import numpy as np
 import zstandard
 
 from wmr_lab.physics import kinematics as kin
-from wmr_lab.tools import bench
+from wmr_lab.tools import bench, client
 
 
 def _euler_reference(v: float, gamma: float, wheelbase: float, n: int, dt: float) -> np.ndarray:
@@ -24,36 +25,36 @@ def _euler_reference(v: float, gamma: float, wheelbase: float, n: int, dt: float
     return np.array([x, y, th])
 
 
-def test_project_bicycle_run_is_the_toolbox_euler_scheme():
+def test_project_bicycle_run_is_the_toolbox_euler_scheme() -> None:
     for v, gamma, wb in [(1.5, 0.35, 1.2), (0.7, -0.42, 1.9)]:
         out = bench.project_bicycle_run(v, gamma, wb, horizon=0.5)
         np.testing.assert_allclose(out, _euler_reference(v, gamma, wb, 50, 0.01), atol=1e-12)
 
 
-def test_sweep_batch_agrees_with_float_runs():
+def test_sweep_batch_agrees_with_float_runs() -> None:
     params = bench.sweep_params(4)
     batch = bench._sweep_batch(params, 0.3)
     floats = np.array([bench.project_bicycle_run(*p, horizon=0.3) for p in params])
     np.testing.assert_allclose(batch, floats, atol=1e-13)
 
 
-def test_bicycle_lesson_run_rk4_is_close_to_the_exact_arc():
+def test_bicycle_lesson_run_rk4_is_close_to_the_exact_arc() -> None:
     # RK4 of the bicycle with phi held vs the exact circular arc (car_step): O(dt^4)
     s = bench.bicycle_lesson_run(100, 0.01)
     exact = kin.car_step((0.0, 0.0, 0.0), bench.BIKE_V, bench.BIKE_GAMMA, bench.BIKE_L, 1.0)
     np.testing.assert_allclose(s[:3], exact, atol=1e-9)
 
 
-def test_camera_message_has_viser_fields():
+def test_camera_message_has_viser_fields() -> None:
     from viser import _messages
 
     fields = {f.name for f in dataclasses.fields(_messages.ViewerCameraMessage)}
-    msg = bench.camera_message()
+    msg = client.camera_message()
     assert msg["type"] == "ViewerCameraMessage"
     assert fields <= set(msg) and set(msg) - {"type"} <= fields
 
 
-def test_decode_window_reads_viser_frames():
+def test_decode_window_reads_viser_frames() -> None:
     inner = msgspec.msgpack.encode(
         {
             "messages": [
@@ -66,19 +67,31 @@ def test_decode_window_reads_viser_frames():
     )
     comp = zstandard.ZstdCompressor(level=1).compress(inner)
     frame = len(inner).to_bytes(8, "little") + len(comp).to_bytes(8, "little") + comp
-    win = bench._decode_window(frame)
+    win = client.decode_window(frame)
     assert win["timestampSec"] == 12.5
-    kinds = [bench._is_scene(m) for m in win["messages"]]
+    kinds = [client.is_scene(m) for m in win["messages"]]
     assert kinds == [True, False]
 
 
-def test_stats_percentiles():
+def test_client_indexes_gui_and_times_scene_windows() -> None:
+    c = client.SyntheticClient("ws://127.0.0.1:1/", decode=True, keep_messages=False)
+    slider = {"type": "GuiSliderMessage", "props": {"label": "v", "min": 0.0, "max": 2.0}}
+    c._on_window({"messages": [{**slider, "uuid": "s1"}, {**slider, "uuid": "s2"}]}, 1.0)
+    assert c.gui_uuid("GuiSliderMessage", "v") == "s1"  # the first one, as a browser builds it
+    assert c.gui_uuid("GuiButtonGroupMessage", "v") is None
+    assert c.stamps == [] and c.messages == [] and not c.scene_event.is_set()
+    scene = {"type": "SetPositionMessage", "name": "/robot", "position": [1.0, 2.0, 0.0]}
+    c._on_window({"messages": [scene], "timestampSec": 3.0}, 4.0)
+    assert c.stamps == [(3.0, 4.0)] and c.scene_windows == [4.0] and c.scene_event.is_set()
+
+
+def test_stats_percentiles() -> None:
     st = bench.stats([float(i) for i in range(1, 101)])
     assert st["n"] == 100 and st["median"] == 50.5 and st["min"] == 1.0 and st["max"] == 100.0
     assert 94.0 < st["p95"] < 96.5 and st["p5"] < st["median"] < st["p99"]
 
 
-def test_tiny_run_has_every_section_and_agrees(tmp_path):
+def test_tiny_run_has_every_section_and_agrees(tmp_path: Path) -> None:
     res = bench.run(tiny=True, sections=("physics", "lessons", "batches", "peer"))
     assert set(bench.SECTIONS) <= set(res)
     for name in bench.MODELS:
@@ -106,7 +119,7 @@ def test_tiny_run_has_every_section_and_agrees(tmp_path):
     assert set(json.loads(path.read_text())) == set(res)
 
 
-def test_server_side_latency_pairs_every_change_with_its_window():
+def test_server_side_latency_pairs_every_change_with_its_window() -> None:
     res = bench.server_side_latency(6)
     assert res["changes_answered"] == 6, res
     ss, hop, e2e = res["server_side_ms"], res["inbound_hop_ms"], res["end_to_end_sent_ms"]

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import importlib
 import io
 import json
 import math
@@ -35,8 +36,9 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -45,7 +47,9 @@ from wmr_lab.physics import omni
 from wmr_lab.physics import platform as plat
 from wmr_lab.physics import wheel as whl
 from wmr_lab.physics.slip import burckhardt
+from wmr_lab.tools.client import SyntheticClient, wait_until
 
+T = TypeVar("T")
 ROOT = Path(__file__).resolve().parents[2]
 DT = 0.01
 HORIZON = 20.0
@@ -77,7 +81,7 @@ def stats(samples: list[float]) -> dict[str, float]:
     }
 
 
-def _time(fn: Callable[[], Any]) -> tuple[float, Any]:
+def _time(fn: Callable[[], T]) -> tuple[float, T]:
     t0 = time.perf_counter()
     out = fn()
     return time.perf_counter() - t0, out
@@ -175,7 +179,7 @@ def physics(repeats: int, n_steps: int) -> dict:
         fn(50)  # warm up
         walls = []
         for _ in range(repeats):
-            w, _ = _time(lambda fn=fn: fn(n_steps))
+            w, _ = _time(partial(fn, n_steps))
             walls.append(w)
         st = stats([n_steps / w for w in walls])
         out[name] = {"steps": n_steps, "steps_per_s": st, "us_per_step": 1e6 / st["median"]}
@@ -195,10 +199,10 @@ def platform_live(repeats: int, horizon: float = 10.0) -> dict:
         w, y = _time(lambda: platform_run(n, dt))
         walls.append(w)
 
-    def f(s):
+    def f(s: np.ndarray) -> np.ndarray:
         return plat.platform_rhs(s, PLAT_TAU, PLATFORM, CURVE)
 
-    def jac(s):
+    def jac(s: np.ndarray) -> np.ndarray:
         return plat.platform_jacobian(s, PLAT_TAU, PLATFORM, CURVE)
 
     _, ref = integrate_reference(f, y0, horizon, t_eval=[horizon], jac=jac)
@@ -240,7 +244,7 @@ def lessons_rtf(repeats: int, seconds: float) -> dict:
             rtfs = []
             for _ in range(repeats):
                 run = LessonRun(lesson, record_dt=1 / 60)
-                w, _ = _time(lambda run=run: run.advance(seconds))
+                w, _ = _time(partial(run.advance, seconds))
                 rtfs.append(seconds / w)
             out[lesson.id] = {"simulated_s": seconds, "dt": lesson.dt, "rtf": stats(rtfs)}
         except Exception as exc:  # a lesson being written by someone else may be broken
@@ -271,7 +275,7 @@ def batches(quick: bool, tiny: bool = False) -> dict:
         bicycle_batch_run(n, 3)
         rs = []
         for _ in range(1 if tiny else 3 if quick else 5):
-            w, _ = _time(lambda n=n, steps=steps: bicycle_batch_run(n, steps))
+            w, _ = _time(partial(bicycle_batch_run, n, steps))
             rs.append(n * steps / w)
         out["bicycle rk4 (bicycle_step_batch)"][str(n)] = {
             "steps": steps,
@@ -285,7 +289,7 @@ def batches(quick: bool, tiny: bool = False) -> dict:
             platform_batch_run(n, 2)
             walls = []
             for _ in range(1 if tiny else 3 if quick else 5):
-                w, _ = _time(lambda n=n, steps=steps: platform_batch_run(n, steps))
+                w, _ = _time(partial(platform_batch_run, n, steps))
                 walls.append(w)
             pb[str(n)] = {
                 "steps": steps,
@@ -307,7 +311,7 @@ def batches(quick: bool, tiny: bool = False) -> dict:
         k = 5 if tiny else 200
         rs = []
         for _ in range(1 if tiny else 3):
-            w, _ = _time(lambda fn=fn, k=k: fn(k))
+            w, _ = _time(partial(fn, k))
             rs.append(k / w)
         st = stats(rs)
         out[name] = {
@@ -327,7 +331,9 @@ def rtb_available() -> str | None:
     return None
 
 
-def rtb_bicycle_run(v: float, gamma: float, wheelbase: float, horizon: float = HORIZON):
+def rtb_bicycle_run(
+    v: float, gamma: float, wheelbase: float, horizon: float = HORIZON
+) -> np.ndarray:
     """The toolbox's own simulation loop: ``Bicycle(L, dt).run(T, control=(v, gamma))``.
 
     Its ``step`` does ``x += dt * deriv(x, u)`` (rectangular = explicit Euler) with
@@ -340,7 +346,9 @@ def rtb_bicycle_run(v: float, gamma: float, wheelbase: float, horizon: float = H
     return np.asarray(bike.x, dtype=float)
 
 
-def project_bicycle_run(v: float, gamma: float, wheelbase: float, horizon: float = HORIZON):
+def project_bicycle_run(
+    v: float, gamma: float, wheelbase: float, horizon: float = HORIZON
+) -> np.ndarray:
     """The same run in the project: ``kin.bicycle_step(..., method="euler")`` (what the icr
     lesson calls, with its Euler option) with phi = gamma held (omega = 0) and the front-wheel
     speed v_f = v / cos(gamma), so x' = v cos psi, psi' = v tan(gamma) / l, exactly the
@@ -374,7 +382,7 @@ def peer(repeats: int, horizon: float = HORIZON) -> dict:
     rtb_bicycle_run(*args, horizon=min(1.0, horizon))
     project_bicycle_run(*args, horizon=min(1.0, horizon))
     t_rtb, t_prj, ratios = [], [], []
-    x_rtb = x_prj = None
+    x_rtb = x_prj = np.full(3, np.nan)
     for _ in range(repeats):  # interleaved: each pair runs back to back
         a, x_rtb = _time(lambda: rtb_bicycle_run(*args, horizon=horizon))
         b, x_prj = _time(lambda: project_bicycle_run(*args, horizon=horizon))
@@ -463,7 +471,7 @@ def _n_lessons() -> int:
     return len(registry.all_lessons())
 
 
-def _spawn_lab(port: int, viser_port: int) -> subprocess.Popen:
+def _spawn_lab(port: int, viser_port: int) -> subprocess.Popen[bytes]:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen(
         [
@@ -481,7 +489,7 @@ def _spawn_lab(port: int, viser_port: int) -> subprocess.Popen:
     )
 
 
-def _stop(proc: subprocess.Popen) -> None:
+def _stop(proc: subprocess.Popen[bytes]) -> None:
     if proc.poll() is None:
         proc.terminate()
         try:
@@ -502,7 +510,9 @@ def _http_ok(port: int) -> bool:
         return False
 
 
-def _wait_ready(proc: subprocess.Popen, port: int, viser_port: int, timeout: float = 30.0):
+def _wait_ready(
+    proc: subprocess.Popen[bytes], port: int, viser_port: int, timeout: float = 30.0
+) -> tuple[float, float]:
     t0 = time.perf_counter()
     t_index = t_viewer = None
     while time.perf_counter() - t0 < timeout:
@@ -549,112 +559,77 @@ def _proc_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / ticks  # utime + stime (all threads)
 
 
-SCENE_PREFIXES = ("Gui", "Notification", "RunJavascript", "Theme", "ShareUrl", "SetGuiPanel")
+SLIDER, RUN_GROUP = "GuiSliderMessage", "GuiButtonGroupMessage"
 
 
-def _decode_window(data: bytes) -> dict:
-    import msgspec.msgpack
-    import zstandard
-
-    ulen = int.from_bytes(data[0:8], "little")
-    clen = int.from_bytes(data[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(data[16 : 16 + clen], max_output_size=ulen)
-    return msgspec.msgpack.decode(inner)
+def _slider(c: SyntheticClient, label: str) -> tuple[str, float, float] | None:
+    """(uuid, min, max) of the slider labelled ``label`` that ``c`` received, if any."""
+    m = c.gui_element(SLIDER, label)
+    if m is None:
+        return None
+    return str(m["uuid"]), float(m["props"]["min"]), float(m["props"]["max"])
 
 
-def _is_scene(msg: dict) -> bool:
-    t = msg.get("type", "")
-    return "name" in msg and not t.startswith(SCENE_PREFIXES)
+async def _wait_gui(clients: list[SyntheticClient], slider_label: str, error: str) -> None:
+    """Wait until every client received the slider and the Run button group."""
+
+    def ready() -> bool:
+        return all(
+            _slider(c, slider_label) is not None and c.gui_uuid(RUN_GROUP, "Run") is not None
+            for c in clients
+        )
+
+    if not await wait_until(ready, 60.0, poll=0.05):
+        raise RuntimeError(error)
 
 
-def camera_message() -> dict:
-    """A ``ViewerCameraMessage`` as the browser sends it (fields of viser's _messages.py)."""
-    return {
-        "type": "ViewerCameraMessage",
-        "wxyz": (1.0, 0.0, 0.0, 0.0),
-        "position": (3.0, -3.0, 3.0),
-        "fov": 1.0,
-        "near": 0.01,
-        "far": 1000.0,
-        "image_height": 360,
-        "image_width": 640,
-        "look_at": (0.0, 0.0, 0.0),
-        "up_direction": (0.0, 0.0, 1.0),
-    }
+async def _latency_rows(
+    probe: SyntheticClient,
+    slider_label: str,
+    changes: int,
+    fractions: tuple[float, ...],
+    seed: int,
+) -> list[tuple[float, float, float]]:
+    """The probe pauses (so its next scene window is the response) and moves the slider
+    ``changes`` times through ``fractions`` of its range: (sent, server stamp, received) of
+    every change answered within 2 s."""
+    await probe.press(RUN_GROUP, "Run", "Pause")
+    await asyncio.sleep(0.5)
+    slider = _slider(probe, slider_label)
+    if slider is None:
+        raise RuntimeError(f"no slider labelled {slider_label!r} received")
+    uuid, lo, hi = slider
+    rows: list[tuple[float, float, float]] = []
+    rng = np.random.default_rng(seed)
+    for i in range(changes):
+        probe.scene_event.clear()
+        k = len(probe.stamps)
+        t_send = await probe.send_gui(uuid, lo + (hi - lo) * fractions[i % len(fractions)])
+        try:
+            await asyncio.wait_for(probe.scene_event.wait(), timeout=2.0)
+        except TimeoutError:
+            continue
+        stamp, received = probe.stamps[k]
+        rows.append((t_send, stamp, received))
+        await asyncio.sleep(float(rng.uniform(0.03, 0.08)))  # not phase-locked to the 60 Hz loop
+    return rows
 
 
-class SyntheticClient:
-    """A headless viser client: connects, sends a camera, decodes every window."""
-
-    def __init__(self, url: str, slider_label: str) -> None:
-        self.url = url
-        self.slider_label = slider_label
-        self.slider: dict | None = None
-        self.run_group: str | None = None
-        self.scene_windows: list[float] = []  # receive times of windows with scene messages
-        self.stamps: list[tuple[float, float]] = []  # (server timestampSec, received)
-        self.windows = 0
-        self.bytes = 0
-        self.ws: Any = None
-        self._scene_event = asyncio.Event()
-
-    async def run(self, stop: asyncio.Event) -> None:
-        import msgspec.msgpack
-        from websockets.asyncio.client import connect
-
-        async with connect(
-            self.url, subprotocols=["viser-v1.1.1"], max_size=None, compression=None
-        ) as ws:
-            self.ws = ws
-            await ws.send(msgspec.msgpack.encode(camera_message()))
-            while not stop.is_set():
-                try:
-                    data = await asyncio.wait_for(ws.recv(), timeout=0.5)
-                except TimeoutError:
-                    continue
-                now = time.perf_counter()
-                if not isinstance(data, bytes):
-                    continue
-                win = _decode_window(data)
-                self.windows += 1
-                self.bytes += len(data)
-                scene = False
-                for m in win.get("messages", ()):
-                    t = m.get("type", "")
-                    if t == "GuiSliderMessage" and m["props"]["label"] == self.slider_label:
-                        self.slider = {"uuid": m["uuid"], **m["props"], "value": m["value"]}
-                    elif t == "GuiButtonGroupMessage" and m["props"]["label"] == "Run":
-                        self.run_group = m["uuid"]
-                    elif _is_scene(m):
-                        scene = True
-                if scene:
-                    self.scene_windows.append(now)
-                    self.stamps.append((float(win.get("timestampSec", math.nan)), now))
-                    self._scene_event.set()
-
-    async def send_gui(self, uuid: str, value: Any) -> float:
-        import msgspec.msgpack
-
-        msg = {"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}}
-        t = time.perf_counter()
-        await self.ws.send(msgspec.msgpack.encode(msg))
-        return t
+def _bench_client(url: str) -> SyntheticClient:
+    """A client that decodes every window but keeps only the GUI and the scene timings."""
+    return SyntheticClient(url, decode=True, keep_messages=False)
 
 
 async def _interaction_case(
     url: str, server_pid: int, n_clients: int, slider_label: str, window: float, changes: int
-) -> dict:
+) -> dict[str, Any]:
     stop = asyncio.Event()
-    clients = [SyntheticClient(url, slider_label) for _ in range(n_clients)]
+    clients = [_bench_client(url) for _ in range(n_clients)]
     tasks = []
     for c in clients:  # connect one by one, as a classroom does
         tasks.append(asyncio.create_task(c.run(stop)))
         await asyncio.sleep(0.05)
-    t_wait = time.perf_counter()
-    while any(c.slider is None or c.run_group is None for c in clients):
-        await asyncio.sleep(0.05)
-        if time.perf_counter() - t_wait > 60:
-            raise RuntimeError("clients did not receive their GUI within 60 s")
+    await _wait_gui(clients, slider_label, "clients did not receive their GUI within 60 s")
     await asyncio.sleep(1.0)  # settle: GUI building done
     # streaming window: every client playing
     counts0 = [len(c.scene_windows) for c in clients]
@@ -665,35 +640,18 @@ async def _interaction_case(
     cpu = (cpu1 - cpu0) / (w1 - w0)
     # latency: client 0 pauses (so its next scene window is the response), the others stream
     probe = clients[0]
-    await probe.send_gui(probe.run_group, "Pause")
-    await asyncio.sleep(0.5)
-    sl = probe.slider
-    lo, hi = float(sl["min"]), float(sl["max"])
-    values = [lo + (hi - lo) * f for f in (0.3, 0.7)]
-    lat_server, lat_client = [], []
-    rng = np.random.default_rng(4)
-    for i in range(changes):
-        probe._scene_event.clear()
-        n_before = len(probe.stamps)
-        t_send = await probe.send_gui(sl["uuid"], values[i % 2])
-        try:
-            await asyncio.wait_for(probe._scene_event.wait(), timeout=2.0)
-        except TimeoutError:
-            continue
-        stamp, received = probe.stamps[n_before]
-        lat_server.append(1e3 * (stamp - t_send))
-        lat_client.append(1e3 * (received - t_send))
-        await asyncio.sleep(float(rng.uniform(0.03, 0.08)))  # not phase-locked to the 60 Hz loop
-    await probe.send_gui(probe.run_group, "Play")
+    rows = await _latency_rows(probe, slider_label, changes, (0.3, 0.7), seed=4)
+    await probe.press(RUN_GROUP, "Run", "Play")
     stop.set()
     await asyncio.gather(*tasks, return_exceptions=True)
+    lat_server = [1e3 * (stamp - t_send) for t_send, stamp, _ in rows]
     return {
         "clients": n_clients,
         "fps_per_client": stats(fps),
         "server_cpu_cores": cpu,
         "server_cpu_per_client": cpu / n_clients,
         "change_to_scene_sent_ms": stats(lat_server),
-        "change_to_scene_received_ms": stats(lat_client),
+        "change_to_scene_received_ms": stats([1e3 * (r - t_send) for t_send, _, r in rows]),
         "changes_answered": len(lat_server),
         "changes_sent": changes,
     }
@@ -702,30 +660,11 @@ async def _interaction_case(
 async def _probe(url: str, label: str, changes: int) -> list[tuple[float, float, float]]:
     """A paused client that moves one slider ``changes`` times: (sent, stamp, received)."""
     stop = asyncio.Event()
-    c = SyntheticClient(url, label)
+    c = _bench_client(url)
     task = asyncio.create_task(c.run(stop))
-    t_wait = time.perf_counter()
-    while c.slider is None or c.run_group is None:
-        await asyncio.sleep(0.05)
-        if time.perf_counter() - t_wait > 60:
-            raise RuntimeError("the probe did not receive its GUI within 60 s")
+    await _wait_gui([c], label, "the probe did not receive its GUI within 60 s")
     await asyncio.sleep(1.0)
-    await c.send_gui(c.run_group, "Pause")
-    await asyncio.sleep(0.5)
-    sl = c.slider
-    lo, hi = float(sl["min"]), float(sl["max"])
-    rows = []
-    rng = np.random.default_rng(5)
-    for i in range(changes):
-        c._scene_event.clear()
-        k = len(c.stamps)
-        t_send = await c.send_gui(sl["uuid"], lo + (hi - lo) * (0.3 if i % 2 else 0.7))
-        try:
-            await asyncio.wait_for(c._scene_event.wait(), timeout=2.0)
-        except TimeoutError:
-            continue
-        rows.append((t_send, *c.stamps[k]))
-        await asyncio.sleep(float(rng.uniform(0.03, 0.08)))
+    rows = await _latency_rows(c, label, changes, (0.7, 0.3), seed=5)
     stop.set()
     await asyncio.gather(task, return_exceptions=True)
     return rows
@@ -767,7 +706,7 @@ def server_side_latency(changes: int, lesson_id: str | None = None) -> dict:
 
     port = free_ports(1, 8490)[0]
     lab = live.Lab(lessons=[lesson], viser_port=port)
-    vm.Message.deserialize = classmethod(deserialize)
+    setattr(vm.Message, "deserialize", classmethod(deserialize))  # noqa: B010 (a method)
     try:
         lab.start()
         code = f"from wmr_lab.tools.bench import probe_main; probe_main({f'ws://127.0.0.1:{port}/'!r}, {label!r}, {changes})"
@@ -776,7 +715,7 @@ def server_side_latency(changes: int, lesson_id: str | None = None) -> dict:
         ).stdout
         rows = json.loads(out.strip().splitlines()[-1])
     finally:
-        vm.Message.deserialize = original
+        setattr(vm.Message, "deserialize", original)  # noqa: B010 (a method)
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints "Server stopped"
             lab.stop()
     server, inbound = [], []
@@ -1013,8 +952,8 @@ def format_report(res: dict) -> str:
 
 def _blas_info() -> str:
     try:
-        from threadpoolctl import threadpool_info
-
+        # optional and without type stubs: imported by name
+        threadpool_info = importlib.import_module("threadpoolctl").threadpool_info
         return "; ".join(
             f"{i.get('internal_api')} {i.get('architecture', '')}" for i in threadpool_info()
         )

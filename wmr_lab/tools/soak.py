@@ -10,12 +10,8 @@ connection the way a killed tab does). It prints the measured figures: clients c
 resident memory and thread count at baseline and after the disconnects settled, sessions
 leaked, and for the long-lived clients the largest gap between two frames and the frame rate.
 
-A synthetic client speaks viser 1.1.1's protocol (see ``docs``: the wire format): websocket
-subprotocol ``viser-v<version>``; client -> server messages are plain msgpack maps with a
-``type`` (here ``ViewerCameraMessage``, which makes viser fire ``on_client_connect``, and
-``GuiUpdateMessage`` for a button press); every server frame is
-``[u64 LE msgpack length][u64 LE compressed length][zstd(msgpack {"messages": [...]})]`` followed
-by raw binary buffers.
+A synthetic client (:class:`wmr_lab.tools.client.SyntheticClient`) speaks viser 1.1.1's
+protocol: it sends the camera message a browser sends and records the frames it gets.
 
 Timing figures are measurements to report, not pass/fail limits (the machine may be shared).
 """
@@ -25,168 +21,18 @@ from __future__ import annotations
 import argparse
 import asyncio
 import collections
-import contextlib
 import gc
+import importlib
 import json
 import os
-import socket
 import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
-import msgspec
-import websockets
-import zstandard
-
-# --------------------------------------------------------------------------- wire format
-
-
-def encode_message(type_name: str, **fields: Any) -> bytes:
-    """A client -> server viser message: a msgpack map with its ``type``."""
-    return msgspec.msgpack.encode({"type": type_name, **fields})
-
-
-def camera_message(width: int = 640, height: int = 360) -> bytes:
-    """The camera message a browser sends first (viser then fires ``on_client_connect``)."""
-    return encode_message(
-        "ViewerCameraMessage",
-        wxyz=(1.0, 0.0, 0.0, 0.0),
-        position=(-4.0, -6.0, 6.0),
-        fov=1.0,
-        near=0.01,
-        far=1000.0,
-        image_height=height,
-        image_width=width,
-        look_at=(0.0, 0.0, 0.0),
-        up_direction=(0.0, 0.0, 1.0),
-    )
-
-
-_DECOMPRESSOR = zstandard.ZstdDecompressor()
-
-
-def decode_frame(data: bytes) -> list[dict[str, Any]]:
-    """The messages of one server frame (a window of messages)."""
-    if len(data) < 16:
-        raise ValueError(f"a viser frame has a 16-byte header; got {len(data)} bytes")
-    inner_len = int.from_bytes(data[0:8], "little")
-    comp_len = int.from_bytes(data[8:16], "little")
-    inner = _DECOMPRESSOR.decompress(data[16 : 16 + comp_len], max_output_size=inner_len)
-    payload = msgspec.msgpack.decode(inner)
-    return list(payload.get("messages", ()))
-
-
-def iter_strings(obj: Any) -> Iterator[str]:
-    """Every string inside a decoded message (for "does the user see this text")."""
-    if isinstance(obj, str):
-        yield obj
-    elif isinstance(obj, dict):
-        for v in obj.values():
-            yield from iter_strings(v)
-    elif isinstance(obj, list | tuple):
-        for v in obj:
-            yield from iter_strings(v)
-
-
-# --------------------------------------------------------------------------- client
-
-
-def run_coroutine(coro):
-    """``asyncio.run`` in a fresh thread: works even when the caller's thread already runs an
-    event loop (Playwright's sync API leaves one running in pytest's main thread)."""
-    import concurrent.futures
-
-    with concurrent.futures.ThreadPoolExecutor(1) as pool:
-        return pool.submit(asyncio.run, coro).result()
-
-
-@dataclass
-class SyntheticClient:
-    """One fake browser tab: connects, sends a camera message, records the frames it gets.
-
-    ``decode=True`` keeps the decoded messages (``messages``) so a test can read the GUI the
-    tab was sent and press its buttons; otherwise only arrival times and sizes are kept.
-    """
-
-    url: str
-    decode: bool = False
-    arrivals: list[float] = field(default_factory=list)
-    bytes_received: int = 0
-    messages: list[dict[str, Any]] = field(default_factory=list)
-    closed_by_server: bool = False
-    _ws: Any = None
-    _task: asyncio.Task | None = None
-
-    async def connect(self) -> None:
-        import viser
-
-        self._ws = await websockets.connect(
-            self.url,
-            subprotocols=[websockets.Subprotocol(f"viser-v{viser.__version__}")],
-            compression=None,
-            max_size=None,
-            proxy=None,
-            open_timeout=30,
-            ping_interval=None,
-        )
-        await self._ws.send(camera_message())
-        self._task = asyncio.create_task(self._receive())
-
-    async def _receive(self) -> None:
-        try:
-            async for data in self._ws:
-                self.arrivals.append(time.perf_counter())
-                self.bytes_received += len(data)
-                if self.decode and isinstance(data, bytes):
-                    self.messages.extend(decode_frame(data))
-        except websockets.ConnectionClosed:
-            self.closed_by_server = True
-
-    async def send(self, data: bytes) -> None:
-        await self._ws.send(data)
-
-    def gui_uuid(self, type_name: str, label: str) -> str | None:
-        """The uuid of a GUI element the server created for this tab (needs ``decode``)."""
-        for m in self.messages:
-            if m.get("type") == type_name and (m.get("props") or {}).get("label") == label:
-                return m.get("uuid")
-        return None
-
-    async def press(self, type_name: str, label: str, value: Any) -> None:
-        """Press a button (of a button group: ``value`` is the option) like the browser does."""
-        uuid = self.gui_uuid(type_name, label)
-        if uuid is None:
-            raise LookupError(f"no {type_name} labelled {label!r} received")
-        await self.send(encode_message("GuiUpdateMessage", uuid=uuid, updates={"value": value}))
-
-    def saw_text(self, *needles: str) -> bool:
-        """True if some string the tab received contains every needle."""
-        return any(all(n in s for n in needles) for m in self.messages for s in iter_strings(m))
-
-    def frames_between(self, t0: float, t1: float) -> int:
-        return sum(1 for t in self.arrivals if t0 <= t <= t1)
-
-    def max_gap(self, t0: float, t1: float) -> float:
-        """Largest gap between frames in [t0, t1], counting the window edges."""
-        times = [t0] + [t for t in self.arrivals if t0 <= t <= t1] + [t1]
-        return max(b - a for a, b in zip(times, times[1:], strict=False))
-
-    async def close(self, abrupt: bool = False) -> None:
-        if self._ws is not None:
-            if abrupt:  # a killed tab: the TCP connection just goes away
-                self._ws.transport.abort()
-            else:
-                with contextlib.suppress(Exception):
-                    await asyncio.wait_for(self._ws.close(), 5.0)
-        if self._task is not None:
-            self._task.cancel()
-            with contextlib.suppress(BaseException):
-                await self._task
-
+from wmr_lab.tools.client import SyntheticClient, free_port, run_coroutine, wait_until
 
 # --------------------------------------------------------------------------- measurements
 
@@ -200,18 +46,11 @@ def rss_bytes() -> int:
                     return int(line.split()[1]) * 1024
     except OSError:
         pass
-    try:
-        import psutil
-
+    try:  # optional and without type stubs: imported by name
+        psutil = importlib.import_module("psutil")
         return int(psutil.Process().memory_info().rss)
     except ImportError:  # pragma: no cover - neither /proc nor psutil
         return 0
-
-
-def free_port(host: str = "127.0.0.1") -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
 
 
 def thread_names() -> dict[str, int]:
@@ -232,15 +71,6 @@ def live_sessions(lab: Any = None) -> int:
 
     gc.collect()
     return sum(1 for o in list(Session.alive) if lab is None or o.lab is lab)
-
-
-async def wait_until(pred: Callable[[], bool], timeout: float, poll: float = 0.02) -> bool:
-    end = time.perf_counter() + timeout
-    while time.perf_counter() < end:
-        if pred():
-            return True
-        await asyncio.sleep(poll)
-    return pred()
 
 
 @dataclass
