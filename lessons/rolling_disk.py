@@ -1,4 +1,9 @@
-"""# Rolling without slipping: the non-holonomic constraint (slides 10–11)
+"""# Rolling without slipping
+
+A disk rolling on the plane (slides 10–11): its contact point can never move sideways,
+ẋ sin φ − ẏ cos φ = 0, yet it can reach every pose (x, y, φ). Drive it by hand or let a scripted
+parking manoeuvre reach a target beside it, and see why the constraint restricts velocities, not
+configurations (it is non-holonomic).
 
 A disk (an upright wheel) rolls on the plane. Its configuration is the contact point (x, y) and
 the heading φ of the disk, q = (x, y, φ). The wheel's own rotation angle θ (the yellow spoke)
@@ -73,9 +78,10 @@ from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
-    Lesson,
     Params,
     Readout,
+    Rerun,
+    StateLayout,
     Trajectory,
     degrees_readout,
     number,
@@ -94,52 +100,36 @@ ARROW_SCALE = 1.0  # m of arrow per m/s
 PLOT_WINDOW = 20.0  # s of history in the residual plot
 PLOT_POINTS = 400
 
+DT = 0.01
+ORDER = 30
+CAMERA = ((0.2, -3.6, 3.4), (1.6, 1.0, 0.0))
+PLOT_TITLE = "Constraint on the path: ẋ sin φ − ẏ cos φ"
+MAIN_PLOT = PLOT_TITLE
+FOLLOW = "/robot"
+
+# fmt: off
 PARAMS = (
     number("v", "Forward speed v", "m/s", -1.5, 1.5, 0.05, 0.6, "Rolling speed along the heading"),
-    number(
-        "omega",
-        "Steering rate ω",
-        "rad/s",
-        -2.0,
-        2.0,
-        0.05,
-        0.4,
-        "Turning rate about the normal through the contact point; positive turns left",
-    ),
+    number("omega", "Steering rate ω", "rad/s", -2.0, 2.0, 0.05, 0.4,
+           "Turning rate about the normal through the contact point; positive turns left"),
     number("target_x", "Target x", "m", -5.0, 5.0, 0.05, 2.0, "Where to park: contact point x"),
     number("target_y", "Target y", "m", -5.0, 5.0, 0.05, 1.2, "Where to park: contact point y"),
-    number(
-        "target_phi",
-        "Target heading",
-        "rad",
-        -math.pi,
-        math.pi,
-        math.radians(1),
-        0.0,
-        "Where to park: heading",
-        degrees=True,
-    ),
+    number("target_phi", "Target heading", "rad", -math.pi, math.pi, math.radians(1), 0.0,
+           "Where to park: heading", degrees=True),
 )
+# fmt: on
 
-STATE_NAMES = (
-    "x",
-    "y",
-    "phi",
+STATE = StateLayout(
+    ("pose", ("x", "y", "phi")),
     "roll",  # wheel rotation angle θ = distance rolled / r
-    "vx_fd",  # Δx/Δt over the last step
-    "vy_fd",  # Δy/Δt over the last step
+    ("velocity", ("vx_fd", "vy_fd")),  # Δx/Δt, Δy/Δt over the last step
     "phi_mid",  # φ at the middle of the last step
     "mode",  # 0 driven by the sliders, 1 scripted manoeuvre
     "k",  # manoeuvre clock: steps done since the manoeuvre started
-    "sx",  # manoeuvre start pose
-    "sy",
-    "sphi",
-    "tx",  # manoeuvre target pose
-    "ty",
-    "tphi",
+    ("start", ("sx", "sy", "sphi")),  # manoeuvre start pose
+    ("goal", ("tx", "ty", "tphi")),  # manoeuvre target pose
     "leg",  # manoeuvre leg of the last step (1, 2, 3; 0 = none)
 )
-IX = {name: i for i, name in enumerate(STATE_NAMES)}
 
 READOUTS = (
     Readout("status", "Status"),
@@ -195,13 +185,11 @@ def plan(
     return legs
 
 
-def _manoeuvre_inputs(state: np.ndarray, dt: float) -> tuple[float, float, bool, int]:
-    """(v, ω, last step?, leg number from 1) of the scripted manoeuvre at the state's clock."""
-    s = state
-    legs = plan(
-        (s[IX["sx"]], s[IX["sy"]], s[IX["sphi"]]), (s[IX["tx"]], s[IX["ty"]], s[IX["tphi"]]), dt
-    )
-    k = int(round(s[IX["k"]]))
+def _manoeuvre_inputs(s: Any, dt: float) -> tuple[float, float, bool, int]:
+    """(v, ω, last step?, leg number from 1) of the scripted manoeuvre at the state's clock
+    (``s``: a view of the state)."""
+    legs = plan(s.start, s.goal, dt)
+    k = int(round(s.k))
     total = sum(n for n, *_ in legs)
     start = 0
     for i, (n, vel, rate, _kind) in enumerate(legs):
@@ -213,40 +201,31 @@ def _manoeuvre_inputs(state: np.ndarray, dt: float) -> tuple[float, float, bool,
 
 # --------------------------------------------------------------------------- physics
 def initial(p: Params) -> np.ndarray:
-    return np.zeros(len(STATE_NAMES))
+    return np.zeros(len(STATE))
 
 
 def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
     """Slide-11 disk kinematics (exact arc for constant v, ω over the step)."""
-    s = np.array(state, dtype=float)
-    x, y, phi = float(s[0]), float(s[1]), float(s[2])
-    if s[IX["mode"]] >= 0.5:
+    s = STATE.view(state)
+    x, y, phi = (float(q) for q in s.pose)
+    script: dict[str, float] = {}
+    if s.mode >= 0.5:
         vel, rate, last, leg = _manoeuvre_inputs(s, dt)
-        s[IX["k"]] += 1.0
-        s[IX["leg"]] = float(leg)
-        if last:
-            s[IX["mode"]] = 0.0
+        script = {"k": s.k + 1.0, "leg": float(leg), "mode": 0.0 if last else 1.0}
     else:
         vel, rate = float(p.v), float(p.omega)
     x1, y1, phi1 = kin.disk_step((x, y, phi), vel, rate, dt)
-    s[0], s[1], s[2] = x1, y1, phi1
-    s[IX["roll"]] += vel * dt / RADIUS
     if dt > 0.0:
-        s[IX["vx_fd"]] = (x1 - x) / dt
-        s[IX["vy_fd"]] = (y1 - y) / dt
-        s[IX["phi_mid"]] = 0.5 * (phi + phi1)
-    return s
+        script.update(vx_fd=(x1 - x) / dt, vy_fd=(y1 - y) / dt, phi_mid=0.5 * (phi + phi1))
+    return STATE.replace(state, pose=(x1, y1, phi1), roll=s.roll + vel * dt / RADIUS, **script)
 
 
-def _status(state: np.ndarray, p: Params, distance: float, heading_err: float) -> str:
-    if state[IX["mode"]] >= 0.5:
-        s = state
+def _status(s: Any, distance: float, heading_err: float) -> str:
+    if s.mode >= 0.5:
         legs = plan(
-            (s[IX["sx"]], s[IX["sy"]], s[IX["sphi"]]),
-            (s[IX["tx"]], s[IX["ty"]], s[IX["tphi"]]),
-            LESSON_DT,  # only which legs exist matters here, not their step counts
-        )
-        leg = min(max(int(round(s[IX["leg"]])), 1), max(len(legs), 1))
+            s.start, s.goal, DT
+        )  # only which legs exist matters here, not their step counts
+        leg = min(max(int(round(s.leg)), 1), max(len(legs), 1))
         kind = legs[leg - 1][3] if legs else "starting"
         return f"scripted, leg {leg} of {len(legs)}: {kind}"
     if distance < PARKED_DISTANCE and abs(heading_err) < PARKED_HEADING:
@@ -255,19 +234,17 @@ def _status(state: np.ndarray, p: Params, distance: float, heading_err: float) -
 
 
 def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
-    x, y, phi = float(state[0]), float(state[1]), float(state[2])
-    vx, vy = float(state[IX["vx_fd"]]), float(state[IX["vy_fd"]])
-    residual = kin.disk_constraint(vx, vy, float(state[IX["phi_mid"]]))
-    distance = math.hypot(p.target_x - x, p.target_y - y)
-    heading_err = _wrap(p.target_phi - phi)
+    s = STATE.view(state)
+    distance = math.hypot(p.target_x - s.x, p.target_y - s.y)
+    heading_err = _wrap(p.target_phi - s.phi)
     return {
-        "status": _status(state, p, distance, heading_err),
-        "residual": float(residual),
-        "speed": math.hypot(vx, vy),
-        "x": x,
-        "y": y,
-        "phi": _wrap(phi),
-        "roll": float(state[IX["roll"]]),
+        "status": _status(s, distance, heading_err),
+        "residual": float(kin.disk_constraint(s.vx_fd, s.vy_fd, s.phi_mid)),
+        "speed": math.hypot(s.vx_fd, s.vy_fd),
+        "x": s.x,
+        "y": s.y,
+        "phi": _wrap(s.phi),
+        "roll": s.roll,
         "distance": distance,
         "heading_error": heading_err,
     }
@@ -282,8 +259,7 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["heading"] = v.add_arrows(sc, "/disk/heading", 1, color=(40, 60, 150), radius=0.03)
     h["velocity"] = v.add_arrows(sc, "/disk/velocity", 1, color=v.VELOCITY, radius=0.04)
     h["trail"] = v.add_trail(sc, "/disk/trail")
-    target = sc.add_frame("/target", show_axes=False)
-    h["target"] = target
+    h["target"] = sc.add_frame("/target", show_axes=False)
     sc.add_cylinder(
         "/target/disk",
         radius=RADIUS,
@@ -296,29 +272,24 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     arrow = v.add_arrows(sc, "/target/heading", 1, color=v.GHOST, radius=0.03)
     v.set_arrows(arrow, np.zeros((1, 2)), np.array([[0.7, 0.0]]), z=0.02)
     h["target_label"] = v.add_label(sc, "/target/label", "park here", (0.0, 0.0, 0.75))
+    series = (("residual (m/s)", v.SLIP),)
     h["plot"] = view.add_plot(
-        "Constraint on the path: ẋ sin φ − ẏ cos φ",
-        "t (s)",
-        (("residual (m/s)", v.SLIP),),
-        y_label="m/s",
-        height=160,
-        y_range=(-0.05, 0.05),
+        PLOT_TITLE, "t (s)", series, y_label="m/s", height=160, y_range=(-0.05, 0.05)
     )
     return h
 
 
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
-    x, y, phi = float(state[0]), float(state[1]), float(state[2])
-    v.set_pose(h["robot"], x, y, phi)
-    h["wheel"].set(0.0, 0.0, 0.0, float(state[IX["roll"]]))
+    s = STATE.view(state)
+    v.set_pose(h["robot"], s.x, s.y, s.phi)
+    h["wheel"].set(0.0, 0.0, 0.0, s.roll)
     v.set_segments(h["axle"], np.array([[[0.0, -1.2], [0.0, 1.2]]]), z=0.01)
-    e = np.array([[math.cos(phi), math.sin(phi)]])
-    v.set_arrows(h["heading"], np.array([[x, y]]), 0.7 * e, z=2 * RADIUS + 0.08)
-    vel = np.array([[state[IX["vx_fd"]], state[IX["vy_fd"]]]]) * ARROW_SCALE
-    v.set_arrows(h["velocity"], np.array([[x, y]]), vel, z=0.06)
+    at, e = np.array([[s.x, s.y]]), np.array([[math.cos(s.phi), math.sin(s.phi)]])
+    v.set_arrows(h["heading"], at, 0.7 * e, z=2 * RADIUS + 0.08)
+    v.set_arrows(h["velocity"], at, np.array([s.velocity]) * ARROW_SCALE, z=0.06)
     v.set_pose(h["target"], p.target_x, p.target_y, p.target_phi)
     if history is not None and len(history) >= 2:
-        h["trail"].update(history, history.states[:, :2])
+        h["trail"].update(history, history.states[:, :2])  # x, y
         t = history.t
         first = int(np.searchsorted(t, t[-1] - PLOT_WINDOW))
         idx = np.unique(np.linspace(first, len(t) - 1, PLOT_POINTS).astype(int))
@@ -342,11 +313,10 @@ def path_residual(traj: Trajectory) -> np.ndarray:
     return vx * np.sin(mid) - vy * np.cos(mid)
 
 
-def _check_constraint(traj: Trajectory) -> CheckResult:
+def _check_constraint(traj: Trajectory, rerun: Rerun) -> CheckResult:
     r_path = float(np.max(np.abs(path_residual(traj))))
     r_read = float(np.max(np.abs(traj.readouts["residual"])))
-    steps = np.hypot(np.diff(traj.state("x")), np.diff(traj.state("y")))
-    travelled = float(np.sum(steps))
+    travelled = float(np.sum(np.hypot(np.diff(traj.state("x")), np.diff(traj.state("y")))))
     turned = float(traj.state("phi")[-1] - traj.state("phi")[0])
     ok = r_path < 1e-9 and r_read < 1e-9 and travelled > 4.0 and turned > 3.0
     return CheckResult(
@@ -357,7 +327,7 @@ def _check_constraint(traj: Trajectory) -> CheckResult:
     )
 
 
-def _check_park(traj: Trajectory) -> CheckResult:
+def _check_park(traj: Trajectory, rerun: Rerun) -> CheckResult:
     p = traj.params
     dist = float(traj.readouts["distance"][-1])
     err = abs(float(traj.readouts["heading_error"][-1]))
@@ -374,7 +344,7 @@ def _check_park(traj: Trajectory) -> CheckResult:
     )
 
 
-def _check_spin(traj: Trajectory) -> CheckResult:
+def _check_spin(traj: Trajectory, rerun: Rerun) -> CheckResult:
     moved = float(np.max(np.hypot(traj.state("x"), traj.state("y"))))
     turned = float(traj.state("phi")[-1] - traj.state("phi")[0])
     expected = traj.params.omega * (traj.t[-1] - traj.t[0])
@@ -419,80 +389,32 @@ CHECKS = (
 
 
 # --------------------------------------------------------------------------- actions
-def _manual(state: np.ndarray) -> np.ndarray:
-    s = np.array(state, dtype=float)
-    s[IX["mode"]] = 0.0
-    s[IX["leg"]] = 0.0
-    return s
+def _drive(name: str, label: str, vel: float, rate: float, hint: str) -> Action:
+    """A drive button: sets v and ω and cancels the scripted manoeuvre."""
+
+    def apply(state: np.ndarray, p: Params) -> tuple[np.ndarray, dict[str, float]]:
+        return STATE.replace(state, mode=0.0, leg=0.0), {"v": vel, "omega": rate}
+
+    return Action(name, label, apply, hint)
 
 
-def _forward(state: np.ndarray, p: Params):
-    return _manual(state), {"v": DRIVE_SPEED, "omega": 0.0}
-
-
-def _back(state: np.ndarray, p: Params):
-    return _manual(state), {"v": -DRIVE_SPEED, "omega": 0.0}
-
-
-def _left(state: np.ndarray, p: Params):
-    return _manual(state), {"v": 0.0, "omega": DRIVE_TURN}
-
-
-def _right(state: np.ndarray, p: Params):
-    return _manual(state), {"v": 0.0, "omega": -DRIVE_TURN}
-
-
-def _stop(state: np.ndarray, p: Params):
-    return _manual(state), {"v": 0.0, "omega": 0.0}
-
-
-def _park(state: np.ndarray, p: Params):
-    s = np.array(state, dtype=float)
-    s[IX["mode"]] = 1.0
-    s[IX["k"]] = 0.0
-    s[IX["leg"]] = 0.0
-    s[IX["sx"]], s[IX["sy"]], s[IX["sphi"]] = s[0], s[1], s[2]
-    s[IX["tx"]], s[IX["ty"]], s[IX["tphi"]] = p.target_x, p.target_y, p.target_phi
+def _park(state: np.ndarray, p: Params) -> tuple[np.ndarray, dict[str, float]]:
+    """Start the scripted manoeuvre from the disk's pose to the target."""
+    goal = (p.target_x, p.target_y, p.target_phi)
+    s = STATE.replace(state, mode=1.0, k=0.0, leg=0.0, start=STATE.view(state).pose, goal=goal)
     return s, {"v": 0.0, "omega": 0.0}
 
 
+# fmt: off
 ACTIONS = (
-    Action("forward", "Forward", _forward, f"v = {DRIVE_SPEED} m/s, ω = 0"),
-    Action("back", "Back", _back, f"v = −{DRIVE_SPEED} m/s, ω = 0"),
-    Action("left", "Turn left", _left, f"Turn on the spot: v = 0, ω = {DRIVE_TURN} rad/s"),
-    Action("right", "Turn right", _right, f"Turn on the spot: v = 0, ω = −{DRIVE_TURN} rad/s"),
-    Action("stop", "Stop", _stop, "v = 0, ω = 0"),
-    Action(
-        "park",
-        "Scripted parallel parking",
-        _park,
-        "Turn, drive, turn: reach the target pose using only admissible velocities",
-    ),
+    _drive("forward", "Forward", DRIVE_SPEED, 0.0, f"v = {DRIVE_SPEED} m/s, ω = 0"),
+    _drive("back", "Back", -DRIVE_SPEED, 0.0, f"v = −{DRIVE_SPEED} m/s, ω = 0"),
+    _drive("left", "Turn left", 0.0, DRIVE_TURN,
+           f"Turn on the spot: v = 0, ω = {DRIVE_TURN} rad/s"),
+    _drive("right", "Turn right", 0.0, -DRIVE_TURN,
+           f"Turn on the spot: v = 0, ω = −{DRIVE_TURN} rad/s"),
+    _drive("stop", "Stop", 0.0, 0.0, "v = 0, ω = 0"),
+    Action("park", "Scripted parallel parking", _park,
+           "Turn, drive, turn: reach the target pose using only admissible velocities"),
 )
-
-LESSON_DT = 0.01
-
-LESSON = Lesson(
-    id="rolling-disk",
-    title="Rolling without slipping",
-    summary=(
-        "A disk rolling on the plane (slides 10–11): its contact point can never move sideways, "
-        "ẋ sin φ − ẏ cos φ = 0, yet it can reach every pose (x, y, φ). Drive it by hand or let "
-        "a scripted parking manoeuvre reach a target beside it, and see why the constraint "
-        "restricts velocities, not configurations (it is non-holonomic)."
-    ),
-    text=__doc__,
-    params=PARAMS,
-    state_names=STATE_NAMES,
-    initial=initial,
-    step=step,
-    readouts=readouts,
-    readout_specs=READOUTS,
-    dt=LESSON_DT,
-    checks=CHECKS,
-    actions=ACTIONS,
-    build=build,
-    draw=draw,
-    order=30,
-    camera=((0.2, -3.6, 3.4), (1.6, 1.0, 0.0)),
-)
+# fmt: on

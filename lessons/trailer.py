@@ -1,8 +1,12 @@
-"""# The truck and trailer: the wrong way first (slide 14)
+"""# Truck and trailer
 
-A tractor with one trailer. The tractor is a bicycle-equivalent car: rear-axle midpoint P₀,
-heading ψ₀, wheelbase l, steering angle φ, speed v of P₀, so its yaw rate is
-dψ₀/dt = v tan φ / l and it turns about its ICR C₀ on the rear axle line at l cot φ (slides 12–14).
+A tractor pulling a trailer (slide 14): steer left and a trailer hitched behind the rear axle
+first moves right, a non-minimum-phase response, measured live; on the axle or ahead of it, it
+does not. Reverse and watch the hitch angle run away toward jackknife.
+
+The tractor is a bicycle-equivalent car: rear-axle midpoint P₀, heading ψ₀, wheelbase l,
+steering angle φ, speed v of P₀, so its yaw rate is dψ₀/dt = v tan φ / l and it turns about its
+ICR C₀ on the rear axle line at l cot φ (slides 12–14).
 
 The trailer hangs on a hitch H a distance **a behind the tractor's rear axle** (a > 0: behind,
 as on most trucks with a tow ball; a = 0: on the axle, as on a fifth wheel over the rear axle;
@@ -56,9 +60,9 @@ Source: A. Ghosal, *Robotics: basics and advanced concepts*, NPTEL 2020, slide 1
 
 from __future__ import annotations
 
-import functools
 import math
-from typing import Any
+from enum import IntEnum
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -66,9 +70,10 @@ from wmr_lab import view as v
 from wmr_lab.lab.lesson import (
     Check,
     CheckResult,
-    Lesson,
     Params,
     Readout,
+    Rerun,
+    StateLayout,
     Trajectory,
     choice,
     degrees_readout,
@@ -81,102 +86,62 @@ WHEEL_RADIUS = 0.45  # m (picture only)
 WHEEL_WIDTH = 0.3
 HALF_TRACK = 0.8  # m, half the distance between the wheels of an axle (picture only)
 TRAILER_COLOR = (130, 70, 190)
-TRAILER_TRAIL = (130, 70, 190)
 HITCH_COLOR = (235, 190, 30)
 FAR = 80.0  # an ICR farther than this from the tractor is drawn as "at infinity"
 ZOOM_POINTS = 300
 WRONG_WAY_TOL = 1e-12  # m: |Y₁| below this does not decide the side yet
+ZOOM_TITLE = "Zoom: trailer axle lateral Y₁ (left +) as the steering starts"
 
+DT = 0.01
+ORDER = 40
+CAMERA = ((2.0, -10.0, 11.0), (4.5, 2.5, 0.0))
+MAIN_PLOT = ZOOM_TITLE
+FOLLOW = "/robot"
+
+# fmt: off
 PARAMS = (
-    number(
-        "hitch_offset",
-        "Hitch offset a (behind rear axle)",
-        "m",
-        -1.5,
-        1.5,
-        0.05,
-        1.2,
-        "a > 0: hitch behind the tractor's rear axle; a = 0: on the axle; a < 0: ahead of it",
-    ),
+    number("hitch_offset", "Hitch offset a (behind rear axle)", "m", -1.5, 1.5, 0.05, 1.2,
+           "a > 0: hitch behind the tractor's rear axle; a = 0: on the axle; a < 0: ahead of it"),
     number("wheelbase", "Tractor wheelbase l", "m", 1.0, 5.0, 0.05, 3.0, "Rear to front axle"),
-    number(
-        "trailer_length",
-        "Trailer length L_t",
-        "m",
-        1.5,
-        8.0,
-        0.05,
-        4.0,
-        "Hitch to the trailer axle",
-    ),
-    number(
-        "speed",
-        "Speed v",
-        "m/s",
-        -3.0,
-        4.0,
-        0.05,
-        2.0,
-        "Speed of the tractor's rear axle; negative = reversing",
-    ),
-    choice(
-        "profile",
-        "Steering profile",
-        ("step", "sine"),
-        "step",
-        "step: φ jumps to the steering angle at the step time; sine: φ = angle · sin(2π t/T)",
-    ),
-    number(
-        "steer",
-        "Steering angle φ",
-        "rad",
-        -math.radians(40),
-        math.radians(40),
-        math.radians(1),
-        math.radians(25),
-        "Step size or sine amplitude; positive turns left",
-        degrees=True,
-    ),
-    number(
-        "step_time",
-        "Steering starts at",
-        "s",
-        0.0,
-        5.0,
-        0.1,
-        1.0,
-        "Drive straight until then",
-    ),
+    number("trailer_length", "Trailer length L_t", "m", 1.5, 8.0, 0.05, 4.0,
+           "Hitch to the trailer axle"),
+    number("speed", "Speed v", "m/s", -3.0, 4.0, 0.05, 2.0,
+           "Speed of the tractor's rear axle; negative = reversing"),
+    choice("profile", "Steering profile", ("step", "sine"), "step",
+           "step: φ jumps to the steering angle at the step time; sine: φ = angle · sin(2π t/T)"),
+    number("steer", "Steering angle φ", "rad", -math.radians(40), math.radians(40),
+           math.radians(1), math.radians(25), "Step size or sine amplitude; positive turns left",
+           degrees=True),
+    number("step_time", "Steering starts at", "s", 0.0, 5.0, 0.1, 1.0, "Drive straight until then"),
     number("sine_period", "Sine period T", "s", 2.0, 20.0, 0.5, 8.0, "For the sine profile"),
-    number(
-        "steer_lock",
-        "Steering lock (for jackknife)",
-        "rad",
-        math.radians(5),
-        math.radians(60),
-        math.radians(1),
-        math.radians(30),
-        "The largest steering angle a driver may use to straighten the trailer",
-        degrees=True,
-    ),
+    number("steer_lock", "Steering lock (for jackknife)", "rad", math.radians(5), math.radians(60),
+           math.radians(1), math.radians(30),
+           "The largest steering angle a driver may use to straighten the trailer", degrees=True),
 )
+# fmt: on
 
-STATE_NAMES = (
-    "x0",  # tractor rear-axle midpoint
-    "y0",
-    "psi0",  # tractor heading
-    "psi1",  # trailer heading
+STATE = StateLayout(
+    ("rig", ("x0", "y0", "psi0", "psi1")),  # tractor rear-axle midpoint, tractor/trailer heading
     "t",  # time since the start [s] (the steering profile depends on it)
-    "x1",  # trailer axle midpoint (kinematics.trailer_axle_position)
-    "y1",
+    ("axle", ("x1", "y1")),  # trailer axle midpoint (kinematics.trailer_axle_position)
+    # the wrong-way measurement of this run:
     "t_on",  # when the steering started [s]
-    "ww_phase",  # 0 before steering, 1 undecided, 2 going the wrong way, 3 decided
+    "ww_phase",  # a Phase
     "ww_sign",  # sign of the first steering (+1 left, -1 right)
     "ww_size",  # measured wrong-way dip so far [m]
     "ww_time",  # measured wrong-way duration [s]
     "stopped",  # 1 once |θ| reached HITCH_LIMIT
 )
-IX = {name: i for i, name in enumerate(STATE_NAMES)}
+
+
+class Phase(IntEnum):
+    """Where the wrong-way measurement is (state entry ``ww_phase``)."""
+
+    STRAIGHT = 0  # no forward steering yet
+    UNDECIDED = 1  # steering, but the trailer axle has not left its line yet
+    WRONG_WAY = 2  # the trailer axle moves opposite to the steering
+    DECIDED = 3  # back on the steering side, or never left it
+
 
 READOUTS = (
     Readout("status", "Status"),
@@ -192,8 +157,23 @@ READOUTS = (
 )
 
 
-def trailer_params(p: Params) -> kin.TrailerParams:
-    return kin.TrailerParams(p.wheelbase, p.hitch_offset, p.trailer_length)
+class Model(NamedTuple):
+    """What depends on the parameters only."""
+
+    rig: kin.TrailerParams
+    wrong_way: kin.TrailerWrongWay | None  # predicted for a forward steering step, else None
+    jackknife: float | None  # θ_jk at the steering lock (None: full lock straightens any θ)
+
+
+def prepare(p: Params) -> Model:
+    rig = kin.TrailerParams(p.wheelbase, p.hitch_offset, p.trailer_length)
+    pred = None
+    if p.profile == "step" and p.speed > 0.0 and p.steer != 0.0:
+        try:
+            pred = kin.trailer_wrong_way(float(p.speed), float(p.steer), rig)
+        except (RuntimeError, ValueError):  # no crossing found, or a speed too small to time it
+            pred = None
+    return Model(rig, pred, kin.jackknife_angle(rig, p.steer_lock))
 
 
 def steer_at(t: float, p: Params) -> float:
@@ -205,117 +185,89 @@ def steer_at(t: float, p: Params) -> float:
     return float(p.steer)
 
 
-@functools.lru_cache(maxsize=256)
-def _predicted(
-    speed: float, steer: float, l: float, a: float, lt: float
-) -> kin.TrailerWrongWay | None:
-    if speed <= 0.0 or steer == 0.0:
-        return None
-    try:
-        return kin.trailer_wrong_way(speed, steer, kin.TrailerParams(l, a, lt))
-    except (RuntimeError, ValueError):  # no crossing found, or a speed too small to time it
-        return None
-
-
-def predicted_wrong_way(p: Params) -> kin.TrailerWrongWay | None:
-    """kinematics.trailer_wrong_way for a forward steering step (None otherwise)."""
-    if p.profile != "step":
-        return None
-    return _predicted(
-        float(p.speed),
-        float(p.steer),
-        float(p.wheelbase),
-        float(p.hitch_offset),
-        float(p.trailer_length),
-    )
+def rig_of(state: np.ndarray) -> list[float]:
+    """(x0, y0, ψ₀, ψ₁), as the kinematics takes it."""
+    return list(STATE.view(state).rig.tolist())
 
 
 # --------------------------------------------------------------------------- physics
 def initial(p: Params) -> np.ndarray:
-    s = np.zeros(len(STATE_NAMES))
-    s[IX["x1"]], s[IX["y1"]] = kin.trailer_axle_position(s[:4], trailer_params(p))
-    return s
+    s = np.zeros(len(STATE))  # aligned along X at the origin, Phase.STRAIGHT
+    return STATE.replace(s, axle=kin.trailer_axle_position(rig_of(s), p.model.rig))
+
+
+def _measure(s: Any, y1: float, t: float, dt: float, phi: float, speed: float) -> dict[str, float]:
+    """One step of the wrong-way measurement: the entries of ``s`` (the state before the step,
+    a view) that change, given the trailer axle's new Y₁ and the steering φ over the step."""
+    phase, out = Phase(round(s.ww_phase)), {}
+    if phase == Phase.STRAIGHT:
+        if phi == 0.0 or speed <= 0.0:
+            return {}
+        phase, out = Phase.UNDECIDED, {"t_on": t, "ww_sign": math.copysign(1.0, phi)}
+    sign, t_on = out.get("ww_sign", s.ww_sign), out.get("t_on", s.t_on)
+    lat, lat_old = sign * y1, sign * s.y1  # toward the steering side
+    if phase == Phase.UNDECIDED and abs(lat) > WRONG_WAY_TOL:
+        phase = Phase.WRONG_WAY if lat < 0.0 else Phase.DECIDED
+    if phase == Phase.WRONG_WAY:
+        out["ww_size"] = max(s.ww_size, -lat)
+        if lat >= 0.0:  # back on the steering side: time the crossing between the steps
+            out["ww_time"] = t + dt * (-lat_old) / (lat - lat_old) - t_on
+            phase = Phase.DECIDED
+        else:
+            out["ww_time"] = t + dt - t_on
+    return {**out, "ww_phase": float(phase)}
 
 
 def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
-    s = np.array(state, dtype=float)
-    t = float(s[IX["t"]])
-    s[IX["t"]] = t + dt
-    if s[IX["stopped"]] >= 0.5:
-        return s
-    tp = trailer_params(p)
-    phi = steer_at(t, p)
-    s[:4] = kin.trailer_step(s[:4], p.speed, phi, tp, dt)
-    y1_old = float(s[IX["y1"]])
-    s[IX["x1"]], s[IX["y1"]] = kin.trailer_axle_position(s[:4], tp)
-    if abs(kin.hitch_angle(s[:4])) >= HITCH_LIMIT:
-        s[IX["stopped"]] = 1.0
-
-    # measure the wrong-way dip of the trailer axle (forward driving only)
-    phase = int(round(s[IX["ww_phase"]]))
-    if phase == 0 and phi != 0.0 and p.speed > 0.0:
-        phase = 1
-        s[IX["t_on"]] = t
-        s[IX["ww_sign"]] = 1.0 if phi > 0.0 else -1.0
-    if phase in (1, 2):
-        sign = s[IX["ww_sign"]]
-        lat, lat_old = sign * s[IX["y1"]], sign * y1_old
-        if phase == 1:
-            if lat > WRONG_WAY_TOL:
-                phase = 3  # first excursion toward the steering side: no wrong way
-            elif lat < -WRONG_WAY_TOL:
-                phase = 2
-        if phase == 2:
-            s[IX["ww_size"]] = max(s[IX["ww_size"]], -lat)
-            if lat >= 0.0:
-                t_cross = t + dt * (-lat_old) / (lat - lat_old)
-                s[IX["ww_time"]] = t_cross - s[IX["t_on"]]
-                phase = 3
-            else:
-                s[IX["ww_time"]] = t + dt - s[IX["t_on"]]
-    s[IX["ww_phase"]] = float(phase)
-    return s
+    s = STATE.view(state)
+    if s.stopped >= 0.5:
+        return STATE.replace(state, t=s.t + dt)
+    phi = steer_at(s.t, p)
+    rig = kin.trailer_step(rig_of(state), p.speed, phi, p.model.rig, dt)
+    axle = kin.trailer_axle_position(rig, p.model.rig)
+    stopped = float(abs(kin.hitch_angle(rig)) >= HITCH_LIMIT)
+    measure = _measure(s, axle[1], s.t, dt, phi, p.speed)
+    return STATE.replace(state, rig=rig, t=s.t + dt, axle=axle, stopped=stopped, **measure)
 
 
-def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
-    tp = trailer_params(p)
-    t = float(state[IX["t"]])
-    phi = steer_at(t, p)
-    theta = kin.hitch_angle(state[:4])
-    jk = kin.jackknife_angle(tp, p.steer_lock)
-    pred = predicted_wrong_way(p)
-    phase = int(round(state[IX["ww_phase"]]))
-    measured = phase >= 2  # decided (3) or under way (2); before that: not yet known
-    if state[IX["stopped"]] >= 0.5:
-        status = "jackknifed: |θ| reached 90°, the trailer hits the tractor. Press Reset."
-    elif p.speed < 0.0 and jk is not None and abs(theta) > jk:
-        status = (
+def _status(s: Any, p: Params, theta: float) -> str:
+    phase, jk = Phase(round(s.ww_phase)), p.model.jackknife
+    if s.stopped >= 0.5:
+        return "jackknifed: |θ| reached 90°, the trailer hits the tractor. Press Reset."
+    if p.speed < 0.0 and jk is not None and abs(theta) > jk:
+        return (
             f"JACKKNIFE: |θ| = {math.degrees(abs(theta)):.0f}° > θ_jk = {math.degrees(jk):.0f}°: "
             f"no steering within ±{math.degrees(p.steer_lock):.0f}° can straighten the trailer"
         )
-    elif p.speed < 0.0:
-        status = "reversing: the hitch angle is unstable and grows"
-    elif phase == 0 and t < p.step_time:
-        status = "driving straight; the steering starts at the step time"
-    elif phase == 0:
-        status = "driving straight: set a steering angle"
-    elif phase == 2:
-        status = "wrong way: the trailer axle moves opposite to the steering"
-    elif phase == 3 and state[IX["ww_size"]] > 0.0:
-        status = "the trailer axle went the wrong way first, now it follows"
-    else:
-        status = "the trailer axle follows the steering (no wrong-way phase)"
+    if p.speed < 0.0:
+        return "reversing: the hitch angle is unstable and grows"
+    if phase == Phase.STRAIGHT:
+        if s.t < p.step_time:
+            return "driving straight; the steering starts at the step time"
+        return "driving straight: set a steering angle"
+    if phase == Phase.WRONG_WAY:
+        return "wrong way: the trailer axle moves opposite to the steering"
+    if phase == Phase.DECIDED and s.ww_size > 0.0:
+        return "the trailer axle went the wrong way first, now it follows"
+    return "the trailer axle follows the steering (no wrong-way phase)"
+
+
+def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
+    s, pred = STATE.view(state), p.model.wrong_way
+    phi = steer_at(s.t, p)
+    theta = kin.hitch_angle(rig_of(state))
+    measured = s.ww_phase >= Phase.WRONG_WAY  # under way or decided; before that: not known
     radius = kin.bicycle_turning_radius(phi, p.wheelbase)
     return {
-        "status": status,
+        "status": _status(s, p, theta),
         "steer_now": phi,
         "hitch": theta,
-        "lateral": float(state[IX["y1"]]),
+        "lateral": s.y1,
         "ww_size_pred": None if pred is None else pred.size,
         "ww_time_pred": None if pred is None else pred.duration,
-        "ww_size": float(state[IX["ww_size"]]) if measured else None,
-        "ww_time": float(state[IX["ww_time"]]) if measured else None,
-        "jackknife": jk,
+        "ww_size": s.ww_size if measured else None,
+        "ww_time": s.ww_time if measured else None,
+        "jackknife": p.model.jackknife,
         "icr_radius": None if radius is None or abs(radius) > 1e6 else radius,
     }
 
@@ -332,18 +284,16 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["body"] = v.add_segments(sc, "/robot/outline", 6, color=v.BODY, thickness=6.0)
     h["cab"] = v.add_body(sc, "/robot/cab", 1.2, 1.7, 1.2, color=v.BODY)
     h["hitch"] = v.add_marker(sc, "/robot/hitch", color=HITCH_COLOR, radius=0.15)
-    h["wheels"] = {
-        k: v.add_wheel(sc, f"/robot/wheel_{k}", WHEEL_RADIUS, WHEEL_WIDTH)
-        for k in ("rl", "rr", "fl", "fr")
-    }
+
+    def wheel(name: str) -> Any:
+        return v.add_wheel(sc, name, WHEEL_RADIUS, WHEEL_WIDTH)
+
+    h["wheels"] = {k: wheel(f"/robot/wheel_{k}") for k in ("rl", "rr", "fl", "fr")}
     h["trailer"] = sc.add_frame("/robot_trailer", show_axes=False)
     h["trailer_body"] = v.add_segments(
         sc, "/robot_trailer/outline", 5, color=TRAILER_COLOR, thickness=6.0
     )
-    h["trailer_wheels"] = {
-        k: v.add_wheel(sc, f"/robot_trailer/wheel_{k}", WHEEL_RADIUS, WHEEL_WIDTH)
-        for k in ("l", "r")
-    }
+    h["trailer_wheels"] = {k: wheel(f"/robot_trailer/wheel_{k}") for k in ("l", "r")}
     h["axles"] = v.add_segments(sc, "/icr/axle_lines", 3, thickness=2.0)
     h["construct"] = v.add_segments(sc, "/icr/hitch_line", 1, color=v.GHOST, thickness=1.5)
     h["c0"] = v.add_marker(sc, "/icr/C0", radius=0.2)
@@ -351,21 +301,11 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["c1"] = v.add_marker(sc, "/icr/C1", color=TRAILER_COLOR, radius=0.2)
     h["c1_label"] = v.add_label(sc, "/icr/C1_label", "C₁ trailer", (0.0, 0.0, 1.3))
     h["trail0"] = v.add_trail(sc, "/trails/tractor", color=v.TRAIL, thickness=3.0)
-    h["trail1"] = v.add_trail(sc, "/trails/trailer", color=TRAILER_TRAIL, thickness=3.0)
-    h["zoom"] = view.add_plot(
-        "Zoom: trailer axle lateral Y₁ (left +) as the steering starts",
-        "t (s)",
-        (("trailer axle Y₁ (m)", TRAILER_COLOR),),
-        y_label="m",
-        height=170,
-    )
-    h["whole"] = view.add_plot(
-        "Lateral Y, whole run",
-        "t (s)",
-        (("tractor rear axle (m)", v.TRAIL), ("trailer axle (m)", TRAILER_COLOR)),
-        y_label="m",
-        height=150,
-    )
+    h["trail1"] = v.add_trail(sc, "/trails/trailer", color=TRAILER_COLOR, thickness=3.0)
+    zoomed = (("trailer axle Y₁ (m)", TRAILER_COLOR),)
+    h["zoom"] = view.add_plot(ZOOM_TITLE, "t (s)", zoomed, y_label="m", height=170)
+    both = (("tractor rear axle (m)", v.TRAIL), ("trailer axle (m)", TRAILER_COLOR))
+    h["whole"] = view.add_plot("Lateral Y, whole run", "t (s)", both, y_label="m", height=150)
     return h
 
 
@@ -377,114 +317,93 @@ def _normal(a: float) -> np.ndarray:
     return np.array([-math.sin(a), math.cos(a)])
 
 
-def _intersect(p0: np.ndarray, u0: np.ndarray, p1: np.ndarray, u1: np.ndarray):
-    """Intersection of the lines p0 + s u0 and p1 + t u1 (None when parallel)."""
-    m = np.column_stack([u0, -u1])
-    det = float(np.linalg.det(m))
-    if abs(det) < 1e-9:
-        return None
-    s, _ = np.linalg.solve(m, p1 - p0)
-    return p0 + s * u0
+Point = tuple[float, float]
 
 
-def icrs(state: np.ndarray, p: Params, phi: float):
+def icrs(state: np.ndarray, p: Params, phi: float) -> tuple[Point | None, Point | None]:
     """(C₀, C₁) world points or None: the tractor's ICR (kinematics.bicycle_icr) and the
     trailer's, where its axle line meets the line through the hitch perpendicular to the
     hitch's velocity (through C₀, or along the tractor's normal when C₀ is at infinity)."""
-    x0, y0, psi0, psi1 = (float(q) for q in state[:4])
-    tp = trailer_params(p)
+    x0, y0, psi0, psi1 = rig = rig_of(state)
     c0 = kin.bicycle_icr(x0, y0, psi0, phi, p.wheelbase)
-    hitch = np.array(kin.hitch_position(state[:4], tp))
-    axle = np.array(kin.trailer_axle_position(state[:4], tp))
-    if c0 is None:
-        direction = _normal(psi0)
-    else:
-        d = hitch - np.array(c0)
-        direction = d / float(np.linalg.norm(d))
-    c1 = _intersect(axle, _normal(psi1), hitch, direction)
-    return c0, (None if c1 is None else (float(c1[0]), float(c1[1])))
+    hitch = np.asarray(kin.hitch_position(rig, p.model.rig), dtype=float)
+    axle = np.asarray(kin.trailer_axle_position(rig, p.model.rig), dtype=float)
+    d = _normal(psi0) if c0 is None else hitch - np.asarray(c0, dtype=float)
+    d, n1 = d / float(np.linalg.norm(d)), _normal(psi1)
+    det = float(n1[0] * d[1] - n1[1] * d[0])  # axle + s n1 = hitch + u d
+    if abs(det) < 1e-9:  # parallel: the trailer translates
+        return c0, None
+    s = float((hitch[0] - axle[0]) * d[1] - (hitch[1] - axle[1]) * d[0]) / det
+    return c0, (float(axle[0] + s * n1[0]), float(axle[1] + s * n1[1]))
+
+
+def _zoom_window(t: np.ndarray, state: np.ndarray, p: Params) -> np.ndarray | None:
+    """History indices from just before the steering starts to 1.25 wrong-way durations after
+    (by then the axle is back on the steering side by about twice the dip)."""
+    s, pred = STATE.view(state), p.model.wrong_way
+    t_on = s.t_on if s.ww_phase >= Phase.UNDECIDED else float(p.step_time)
+    span = 1.25 * pred.duration if pred is not None and pred.duration > 0 else 3.0
+    lo = int(np.searchsorted(t, t_on - 0.2 * span))
+    hi = max(int(np.searchsorted(t, t_on + span, side="right")), lo + 2)
+    return np.unique(np.linspace(lo, hi - 1, ZOOM_POINTS).astype(int)) if hi <= len(t) else None
 
 
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
-    tp = trailer_params(p)
-    x0, y0, psi0, psi1 = (float(q) for q in state[:4])
-    phi = steer_at(float(state[IX["t"]]), p)
+    x0, y0, psi0, psi1 = rig = rig_of(state)
+    phi = steer_at(STATE.view(state).t, p)
     l, a, lt = p.wheelbase, p.hitch_offset, p.trailer_length
     zb = WHEEL_RADIUS + 0.35
 
     v.set_pose(h["robot"], x0, y0, psi0)
-    rear = min(-0.6, -a - 0.2)
-    outline = np.concatenate(
-        [_rect(rear, l + 0.7, HALF_TRACK - 0.2), np.array([[(0.0, 0.0), (-a, 0.0)]] * 2)]
-    )
+    hitch_bar = np.array([[(0.0, 0.0), (-a, 0.0)]] * 2)
+    outline = np.concatenate([_rect(min(-0.6, -a - 0.2), l + 0.7, HALF_TRACK - 0.2), hitch_bar])
     v.set_segments(h["body"], outline, z=zb)
     h["cab"].position = (l - 0.1, 0.0, zb + 0.5)
     h["hitch"].position = (-a, 0.0, zb)
-    w = h["wheels"]
-    w["rl"].set(0.0, HALF_TRACK, 0.0, 0.0)
-    w["rr"].set(0.0, -HALF_TRACK, 0.0, 0.0)
-    w["fl"].set(l, HALF_TRACK, phi, 0.0)
-    w["fr"].set(l, -HALF_TRACK, phi, 0.0)
+    for k, x, y, steer in (
+        ("rl", 0.0, HALF_TRACK, 0.0), ("rr", 0.0, -HALF_TRACK, 0.0),
+        ("fl", l, HALF_TRACK, phi), ("fr", l, -HALF_TRACK, phi),
+    ):  # fmt: skip
+        h["wheels"][k].set(x, y, steer, 0.0)
 
-    hx, hy = kin.hitch_position(state[:4], tp)
-    v.set_pose(h["trailer"], hx, hy, psi1)
-    body = np.concatenate(
-        [_rect(-lt - 0.9, -min(1.0, 0.4 * lt), HALF_TRACK - 0.1), [[(0.0, 0.0), (-lt, 0.0)]]]
-    )
+    hitch = np.asarray(kin.hitch_position(rig, p.model.rig), dtype=float)
+    v.set_pose(h["trailer"], float(hitch[0]), float(hitch[1]), psi1)
+    tow_bar = [[(0.0, 0.0), (-lt, 0.0)]]
+    body = np.concatenate([_rect(-lt - 0.9, -min(1.0, 0.4 * lt), HALF_TRACK - 0.1), tow_bar])
     v.set_segments(h["trailer_body"], body, z=zb - 0.05)
     h["trailer_wheels"]["l"].set(-lt, HALF_TRACK, 0.0, 0.0)
     h["trailer_wheels"]["r"].set(-lt, -HALF_TRACK, 0.0, 0.0)
 
     # axle lines and ICRs
-    c0, c1 = icrs(state, p, phi)
     limit = FAR + math.hypot(x0, y0)
-    c0 = v.clamp_far(c0, limit)
-    c1 = v.clamp_far(c1, limit)
-    c0a = None if c0 is None else np.array(c0)
-    c1a = None if c1 is None else np.array(c1)
+    c0, c1 = (v.clamp_far(c, limit) for c in icrs(state, p, phi))
+    c0a, c1a = (None if c is None else np.array(c) for c in (c0, c1))
     p0 = np.array([x0, y0])
-    front = p0 + l * _unit(psi0)
-    axle1 = np.array(kin.trailer_axle_position(state[:4], tp))
-    hitch = np.array([hx, hy])
-    segs = np.array(
-        [
-            v.axle_segment(p0, _normal(psi0), c0a, half=3.0),
-            v.axle_segment(front, _normal(psi0 + phi), c0a, half=3.0),
-            v.axle_segment(axle1, _normal(psi1), c1a, half=3.0),
-        ]
-    )
-    v.set_segments(h["axles"], segs)
-    far_end = c0a if c0a is not None else (c1a if c1a is not None else None)
+    axle1 = np.asarray(STATE.view(state).axle, dtype=float)
+    lines = ((p0, psi0, c0a), (p0 + l * _unit(psi0), psi0 + phi, c0a), (axle1, psi1, c1a))
+    segs = [v.axle_segment(q, _normal(heading), c, half=3.0) for q, heading, c in lines]
+    v.set_segments(h["axles"], np.array(segs))  # tractor rear and front, trailer
+    far_end = c0a if c0a is not None else c1a
     h["construct"].visible = far_end is not None
     if far_end is not None:
         v.set_segments(h["construct"], np.array([[hitch, far_end]]), z=0.025)
-    for key, c in (("c0", c0), ("c1", c1)):
-        h[key].visible = c is not None
-        h[f"{key}_label"].visible = c is not None
+    for key, c, z in (("c0", c0, 0.6), ("c1", c1, 1.3)):
+        h[key].visible = h[f"{key}_label"].visible = c is not None
         if c is not None:
             h[key].position = (c[0], c[1], 0.2)
-            h[f"{key}_label"].position = (c[0], c[1], 0.6 if key == "c0" else 1.3)
+            h[f"{key}_label"].position = (c[0], c[1], z)
 
     if history is None or len(history) < 2:
         return
-    states = history.states
-    h["trail0"].update(history, states[:, 0:2])
-    h["trail1"].update(history, states[:, IX["x1"] : IX["y1"] + 1])
-    t = history.t
+    states, t = history.states, history.t
+    y1 = states[:, STATE["y1"]]
+    h["trail0"].update(history, states[:, :2])  # x0, y0
+    h["trail1"].update(history, states[:, STATE["axle"]])
     idx = np.unique(np.linspace(0, len(t) - 1, ZOOM_POINTS).astype(int))
-    if len(idx) >= 2:
-        h["whole"].data = (t[idx].copy(), states[idx, 1].copy(), states[idx, IX["y1"]].copy())
-    # zoom: from just before the steering starts to 1.25 wrong-way durations after (by then
-    # the axle is back on the steering side by about twice the dip)
-    t_on = float(state[IX["t_on"]]) if state[IX["ww_phase"]] >= 0.5 else float(p.step_time)
-    pred = predicted_wrong_way(p)
-    span = 1.25 * pred.duration if pred is not None and pred.duration > 0 else 3.0
-    lo = int(np.searchsorted(t, t_on - 0.2 * span))
-    hi = int(np.searchsorted(t, t_on + span, side="right"))
-    hi = max(hi, lo + 2)
-    if hi <= len(t):
-        zi = np.unique(np.linspace(lo, hi - 1, ZOOM_POINTS).astype(int))
-        h["zoom"].data = (t[zi].copy(), states[zi, IX["y1"]].copy())
+    h["whole"].data = (t[idx].copy(), states[idx, STATE["y0"]].copy(), y1[idx].copy())
+    zi = _zoom_window(t, state, p)
+    if zi is not None:
+        h["zoom"].data = (t[zi].copy(), y1[zi].copy())
 
 
 # --------------------------------------------------------------------------- checks
@@ -495,17 +414,18 @@ def _lateral_after_onset(traj: Trajectory) -> np.ndarray:
     return sign * traj.state("y1")[traj.t >= t_on - 1e-9]
 
 
-def _check_wrong_way(traj: Trajectory) -> CheckResult:
-    from wmr_lab.lab.runner import run_lesson
+def _dip(traj: Trajectory) -> tuple[float, float]:
+    """The measured wrong-way (size, duration) at the end of the run."""
+    return float(traj.readouts["ww_size"][-1]), float(traj.readouts["ww_time"][-1])
 
+
+def _check_wrong_way(traj: Trajectory, rerun: Rerun) -> CheckResult:
     p = traj.params
     lat = _lateral_after_onset(traj)
     first = next((float(q) for q in lat if abs(q) > 1e-9), 0.0)
-    size, dur = float(traj.readouts["ww_size"][-1]), float(traj.readouts["ww_time"][-1])
-    pred = predicted_wrong_way(p)
+    (size, dur), pred = _dip(traj), p.model.wrong_way
     assert pred is not None
-    bigger = run_lesson(LESSON, {**p.as_dict(), "hitch_offset": 2 * p.hitch_offset}, 4.0)
-    size2 = float(bigger.readouts["ww_size"][-1])
+    size2, _ = _dip(rerun({**p, "hitch_offset": 2 * p.hitch_offset}, 4.0))
     ok = (
         first < 0.0
         and float(np.min(lat)) < -0.5 * pred.size
@@ -522,16 +442,10 @@ def _check_wrong_way(traj: Trajectory) -> CheckResult:
     )
 
 
-def _check_no_wrong_way(traj: Trajectory) -> CheckResult:
-    from wmr_lab.lab.runner import run_lesson
-
-    p = traj.params
-    ahead = run_lesson(LESSON, {**p.as_dict(), "hitch_offset": -0.5}, 3.0)
-    worst = []
-    for run in (traj, ahead):
-        lat = _lateral_after_onset(run)
-        worst.append(float(np.min(lat)))
-    sizes = [float(traj.readouts["ww_size"][-1]), float(ahead.readouts["ww_size"][-1])]
+def _check_no_wrong_way(traj: Trajectory, rerun: Rerun) -> CheckResult:
+    runs = (traj, rerun({**traj.params, "hitch_offset": -0.5}, 3.0))
+    worst = [float(np.min(_lateral_after_onset(run))) for run in runs]
+    sizes = [_dip(run)[0] for run in runs]
     ok = all(w > -1e-12 for w in worst) and sizes == [0.0, 0.0]
     return CheckResult(
         ok,
@@ -541,21 +455,22 @@ def _check_no_wrong_way(traj: Trajectory) -> CheckResult:
     )
 
 
-def _check_jackknife(traj: Trajectory) -> CheckResult:
-    p = traj.params
-    jk = kin.jackknife_angle(trailer_params(p), p.steer_lock)
-    theta = np.abs(np.array([kin.hitch_angle(s[:4]) for s in traj.states]))
+def _check_jackknife(traj: Trajectory, rerun: Rerun) -> CheckResult:
+    jk = traj.params.model.jackknife
+    theta = np.abs(np.array([kin.hitch_angle(rig_of(s)) for s in traj.states]))
     grows = bool(np.all(np.diff(theta) >= -1e-12))
     crossed = jk is not None and float(np.max(theta)) > jk
     stopped = traj.state("stopped")[-1] >= 0.5
-    ok = grows and crossed and stopped
     return CheckResult(
-        ok,
+        grows and crossed and stopped,
         f"|θ| grew monotonically: {grows}; max |θ| {math.degrees(float(np.max(theta))):.1f}°, "
         f"θ_jk {'none' if jk is None else f'{math.degrees(jk):.1f}°'}; stopped: {stopped}",
         "|θ| grows past θ_jk to 90°",
     )
 
+
+RIG = {"hitch_offset": 0.5, "wheelbase": 2.5, "trailer_length": 3.5}
+LEFT_STEP = {"speed": 2.0, "steer": math.radians(20), "step_time": 0.5}
 
 CHECKS = (
     Check(
@@ -564,14 +479,7 @@ CHECKS = (
         "at 0.5 s): in the zoom plot the trailer axle first dips to the right (about 3 mm for "
         "0.73 s, as predicted) before following left; double a and the dip is more than 2× "
         "deeper.",
-        {
-            "hitch_offset": 0.5,
-            "wheelbase": 2.5,
-            "trailer_length": 3.5,
-            "speed": 2.0,
-            "steer": math.radians(20),
-            "step_time": 0.5,
-        },
+        {**RIG, **LEFT_STEP},
         3.0,
         _check_wrong_way,
     ),
@@ -579,14 +487,7 @@ CHECKS = (
         "no wrong way on or ahead of the axle",
         "Set a = 0 (hitch on the rear axle), then a = −0.5 m (ahead of it): the trailer axle "
         "never moves opposite to the steering and the wrong-way readouts say 0.",
-        {
-            "hitch_offset": 0.0,
-            "wheelbase": 2.5,
-            "trailer_length": 3.5,
-            "speed": 2.0,
-            "steer": math.radians(20),
-            "step_time": 0.5,
-        },
+        {**RIG, "hitch_offset": 0.0, **LEFT_STEP},
         3.0,
         _check_no_wrong_way,
     ),
@@ -595,40 +496,8 @@ CHECKS = (
         "Reverse (v = −1.5 m/s) with a constant 10° steer (step at 0 s): the hitch angle grows "
         "steadily, passes the jackknife angle (the status warns) and reaches 90°, where the "
         "simulation stops.",
-        {
-            "hitch_offset": 0.5,
-            "wheelbase": 2.5,
-            "trailer_length": 3.5,
-            "speed": -1.5,
-            "steer": math.radians(10),
-            "step_time": 0.0,
-            "steer_lock": math.radians(30),
-        },
+        dict(RIG, speed=-1.5, steer=math.radians(10), step_time=0.0, steer_lock=math.radians(30)),
         20.0,
         _check_jackknife,
     ),
-)
-
-LESSON = Lesson(
-    id="trailer",
-    title="Truck and trailer",
-    summary=(
-        "A tractor pulling a trailer (slide 14): steer left and a trailer hitched behind the "
-        "rear axle first moves right, a non-minimum-phase response, measured live; on the axle "
-        "or ahead of it, it does not. Reverse and watch the hitch angle run away toward "
-        "jackknife."
-    ),
-    text=__doc__,
-    params=PARAMS,
-    state_names=STATE_NAMES,
-    initial=initial,
-    step=step,
-    readouts=readouts,
-    readout_specs=READOUTS,
-    dt=0.01,
-    checks=CHECKS,
-    build=build,
-    draw=draw,
-    order=40,
-    camera=((2.0, -10.0, 11.0), (4.5, 2.5, 0.0)),
 )

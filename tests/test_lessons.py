@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from wmr_lab.lab import registry
 from wmr_lab.lab.checks import run_check
-from wmr_lab.lab.lesson import Lesson, Param, Params
+from wmr_lab.lab.lesson import Lesson, Param
 from wmr_lab.lab.runner import LessonRun, run_lesson
 from wmr_lab.serve.live import ViewContext
 
@@ -179,7 +179,10 @@ def test_lesson_declaration(lesson_id: str) -> None:
 @pytest.mark.parametrize("lesson_id", IDS)
 def test_readout_specs_match_readouts(lesson_id: str) -> None:
     lesson = lesson_of(lesson_id)
-    for params in (lesson.defaults(), Params({**lesson.defaults(), **non_default_params(lesson)})):
+    for params in (
+        lesson.defaults(),
+        lesson.make_params({**lesson.defaults(), **non_default_params(lesson)}),
+    ):
         state = np.asarray(lesson.initial(params), dtype=float)
         keys = set(lesson.readouts(state, params))
         assert keys == {r.name for r in lesson.readout_specs}, (
@@ -259,7 +262,10 @@ def test_step_size_convergence(lesson_id: str) -> None:
 @pytest.mark.parametrize("lesson_id", IDS)
 def test_step_does_not_mutate_state(lesson_id: str) -> None:
     lesson = lesson_of(lesson_id)
-    for params in (lesson.defaults(), Params({**lesson.defaults(), **non_default_params(lesson)})):
+    for params in (
+        lesson.defaults(),
+        lesson.make_params({**lesson.defaults(), **non_default_params(lesson)}),
+    ):
         state = np.asarray(lesson.initial(params), dtype=float)
         for _ in range(25):
             frozen = state.copy()

@@ -6,14 +6,30 @@ import json
 
 import pytest
 
+from wmr_lab.physics import reproduce
 from wmr_lab.physics.reproduce import ASSUMPTIONS, MU_PEAKS, main
+
+PROGRESS: list[tuple[float, str]] = []  # what run() reported while the fixture ran it
 
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     path = tmp_path_factory.mktemp("rep") / "reproduce.json"
-    assert main(["--json", str(path)]) == 0
+    original = reproduce.run
+    reproduce.run = lambda progress=None: original(lambda f, name: PROGRESS.append((f, name)))
+    try:
+        assert main(["--json", str(path)]) == 0
+    finally:
+        reproduce.run = original
     return json.loads(path.read_text(encoding="utf-8"))
+
+
+def test_run_reports_progress_after_each_case(results):
+    """The live lab's Paper figures task shows this progress: one report per case, in order."""
+    names = [c["name"] for c in results["cases"]]
+    assert [name for _, name in PROGRESS] == names
+    fractions = [f for f, _ in PROGRESS]
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0 and fractions[0] > 0.0
 
 
 def _by(results):

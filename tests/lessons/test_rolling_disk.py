@@ -11,9 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import rolling_disk as rd
+from wmr_lab.lab import registry
 from wmr_lab.lab.runner import History, LessonRun, run_lesson
 
-L = rd.LESSON
+L = registry.get("rolling-disk")
 
 
 def _params(**kw):
@@ -45,10 +46,10 @@ def test_residual_readout_is_the_sideways_velocity():
     # = −0.7 (sin² + cos²) = −0.7.
     s = rd.initial(L.defaults())
     phi = math.radians(30)
-    s[rd.IX["phi"]] = phi
-    s[rd.IX["phi_mid"]] = phi
-    s[rd.IX["vx_fd"]] = -0.7 * math.sin(phi)
-    s[rd.IX["vy_fd"]] = 0.7 * math.cos(phi)
+    s[rd.STATE["phi"]] = phi
+    s[rd.STATE["phi_mid"]] = phi
+    s[rd.STATE["vx_fd"]] = -0.7 * math.sin(phi)
+    s[rd.STATE["vy_fd"]] = 0.7 * math.cos(phi)
     assert rd.readouts(s, L.defaults())["residual"] == pytest.approx(-0.7, rel=1e-12)
 
 
@@ -62,7 +63,7 @@ def _run_park(start, target, dt=L.dt, max_steps=20000):
     for _ in range(max_steps):
         s = rd.step(s, p, dt)
         states.append(s)
-        if s[rd.IX["mode"]] < 0.5:
+        if s[rd.STATE["mode"]] < 0.5:
             break
     return p, np.array(states)
 
@@ -76,7 +77,7 @@ coords = st.floats(-4.0, 4.0)
 def test_scripted_manoeuvre_reaches_any_pose_with_pure_v_or_pure_omega(sx, sy, sphi, tx, ty, tphi):
     p, states = _run_park((sx, sy, sphi), (tx, ty, tphi))
     end = states[-1]
-    assert end[rd.IX["mode"]] == 0.0, "the manoeuvre ends"
+    assert end[rd.STATE["mode"]] == 0.0, "the manoeuvre ends"
     assert math.hypot(end[0] - tx, end[1] - ty) < 1e-9
     err = math.atan2(math.sin(end[2] - tphi), math.cos(end[2] - tphi))
     assert abs(err) < 1e-9
@@ -154,7 +155,7 @@ def test_drive_buttons_are_pure_and_cancel_the_manoeuvre(name, v, omega):
     new, updates = L.action(name).apply(s, p)
     assert np.array_equal(s, before), "apply must not mutate its input"
     assert updates == {"v": v, "omega": omega}
-    assert new[rd.IX["mode"]] == 0.0
+    assert new[rd.STATE["mode"]] == 0.0
 
 
 def test_back_button_drives_backwards():

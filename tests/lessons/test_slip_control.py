@@ -11,12 +11,14 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from lessons import slip_control as sc
+from wmr_lab.lab import registry
 from wmr_lab.lab.runner import LessonRun, run_lesson
 from wmr_lab.physics import reproduce
 from wmr_lab.physics.control import Circle, PIDController, simulate
 from wmr_lab.physics.platform import PlatformParams
 
-L = sc.LESSON
+L = registry.get("slip-control")
+T_AT = sc.STATE["t"]
 G = 9.81
 
 
@@ -57,7 +59,7 @@ def test_figure_eight_limit_from_its_own_acceleration():
     s = np.linspace(0.0, 2 * math.pi, 200001)
     peak = np.max(np.hypot(a * w * w * np.sin(s), 2 * a * w * w * np.sin(2 * s)))
     expected = speed * math.sqrt(0.5 * mu * G / peak)
-    assert sc.v_max(p) == pytest.approx(expected, rel=1e-4)
+    assert p.model.v_max == pytest.approx(expected, rel=1e-4)
     # the model-based controller holds the eight just below it and loses it above
     period = 2 * math.pi * a / expected
     below = run_lesson(L, {**p.as_dict(), "speed": 0.9 * expected}, 0.6 * period / 0.9)
@@ -72,7 +74,7 @@ def test_ramp_start_demand_and_its_brief_overshoot():
     mu, kp = 0.3, 22.0
     kv = 2 * math.sqrt(kp)
     p = _params(controller="model-based", trajectory="ramp", mu_peak=mu, Kp=kp, Kv=kv)
-    assert sc.v_max(p) is None
+    assert p.model.v_max is None
     bound = 0.5 * mu * G / kv
     mild = run_lesson(L, {**p.as_dict(), "speed": 1.6 * bound}, 2.0)
     hard = run_lesson(L, {**p.as_dict(), "speed": 3.2 * bound}, 2.0)
@@ -115,8 +117,8 @@ def test_lesson_is_control_simulate_on_both_plants():
     circle = Circle(radius=2.0, speed=0.9)
     slip = simulate(ctrl, circle, "slip", 0.3, t_end=T, dt=sc.DT, params=plant)
     ideal = simulate(ctrl, circle, "ideal", t_end=T, dt=sc.DT, params=plant, method="rk4")
-    np.testing.assert_allclose(traj.states[-1, :12], slip.states[-1], atol=1e-9)
-    np.testing.assert_allclose(traj.states[-1, 12:18], ideal.states[-1], atol=1e-9)
+    np.testing.assert_allclose(traj.states[-1, sc.STATE["robot"]], slip.states[-1], atol=1e-9)
+    np.testing.assert_allclose(traj.states[-1, sc.STATE["ghost"]], ideal.states[-1], atol=1e-9)
 
 
 def test_mu_falls_circle_error_grows_ghost_does_not():
@@ -131,15 +133,16 @@ def test_mu_falls_circle_error_grows_ghost_does_not():
 
 
 def test_restart_on_case_change_not_on_mu():
+    # controller, trajectory and speed are declared restarts=True: the lab restarts the run
+    # the moment one of them changes (no step needed), μ_peak acts on the running robot
     run = LessonRun(L, {"speed": 1.1})
     run.advance(1.0)
-    assert run.state[sc.IT] == pytest.approx(1.0)
+    assert run.state[T_AT] == pytest.approx(1.0)
     run.set(mu_peak=0.5)
     run.advance(0.5)
-    assert run.state[sc.IT] == pytest.approx(1.5)  # μ acts on the running robot
+    assert run.state[T_AT] == pytest.approx(1.5)  # μ acts on the running robot
     run.set(speed=0.7)
-    run.step_once()
-    assert run.state[sc.IT] == 0.0  # a new speed starts the lap again
+    assert run.state[T_AT] == 0.0  # a new speed starts the lap again
     np.testing.assert_allclose(run.state[:2], (0.0, 0.0))
     np.testing.assert_allclose(run.state[3], 0.7)  # on the circle with its velocity
 
@@ -147,9 +150,9 @@ def test_restart_on_case_change_not_on_mu():
 def test_status_and_past_peak_flags():
     p = _params(mu_peak=0.05, speed=1.5)
     traj = run_lesson(L, p, 3.0)
-    lam = traj.states[-1, 36:39]
+    lam = traj.states[-1, sc.STATE["lam"]]
     r = sc.readouts(traj.states[-1], p)
-    star = sc.setup(p).lam_star
+    star = p.model.lam_star
     assert star == pytest.approx(math.log(1.2801 * 23.99 / 0.52) / 23.99, rel=1e-9)
     assert r["status"].startswith("traction lost") and r["t_lost"] is not None
     flagged = [i + 1 for i in range(3) if abs(lam[i]) > star]
@@ -165,22 +168,14 @@ def test_actions_presets_and_limit():
     assert upd == {"mu_peak": 0.08}
     new, upd = L.action("above_limit").apply(state, p)
     assert upd["speed"] == pytest.approx(1.05 * math.sqrt(0.5 * 0.4 * G * 2.0))
-    assert new[sc.I_CASE][2] == pytest.approx(upd["speed"])
+    assert new[sc.STATE["case_speed"]] == pytest.approx(upd["speed"])
     new, upd = L.action("paper_line").apply(state, p)
     assert upd == {"controller": "PID", "trajectory": "ramp", "speed": 0.1}
 
 
 # --- view -------------------------------------------------------------------------------------
 class _H(SimpleNamespace):
-    def on_click(self, fn):
-        self.clicked = fn
-        return fn
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *a):
-        return None
+    pass
 
 
 class _Scene:
@@ -199,7 +194,7 @@ class _Scene:
 
 def _view():
     scene = _Scene()
-    return SimpleNamespace(scene=scene, gui=scene, add_plot=lambda *a, **k: _H()), scene
+    return SimpleNamespace(scene=scene, add_plot=lambda *a, **k: _H()), scene
 
 
 def test_draw_colours_wheels_past_peak(monkeypatch):
@@ -210,17 +205,26 @@ def test_draw_colours_wheels_past_peak(monkeypatch):
     assert "/robot" in scene.nodes and "/ghost" in scene.nodes
     run.advance(3.0)
     L.draw(view, h, run.state, run.params, run.history)
-    star = sc.setup(p).lam_star
+    star = p.model.lam_star
+    lam = sc.STATE.view(run.state).lam
     for i in range(3):
-        past = abs(run.state[36 + i]) > star
+        past = abs(lam[i]) > star
         assert h["robot"]["lost"][i].visible == past
         assert h["robot"]["grip"][i].visible == (not past)
     t, ex, ey, er, ger = h["plot"].data
     assert len(t) == len(ex) >= 2 and t[-1] == pytest.approx(run.t)
-    # the paper button fills the markdown with the table (reproduce.run stubbed: fast)
-    monkeypatch.setattr(reproduce, "run", lambda: _fake_results())
-    h["paper_callback"](None)
-    assert "| PID line |" in h["paper_md"].content
+
+    # the Paper figures task returns the table (reproduce.run stubbed: fast), reporting progress
+    def fake_run(progress):
+        progress(0.5, "pid_line_mu0.8")
+        progress(1.0, "pid_line_mu0.2")
+        return _fake_results()
+
+    monkeypatch.setattr(reproduce, "run", fake_run)
+    steps = []
+    md = L.task("paper").run(run.params, lambda f, text: steps.append(f))
+    assert "| PID line |" in md
+    assert steps == [0.0, 0.5, 1.0]  # the task's start, then each case as reproduce reports it
 
 
 def _fake_results():

@@ -11,10 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import trailer as tr
+from wmr_lab.lab import registry
 from wmr_lab.lab.runner import History, LessonRun, run_lesson
 from wmr_lab.physics import kinematics as kin
 
-L = tr.LESSON
+L = registry.get("trailer")
 GEOM = {"hitch_offset": 0.7, "wheelbase": 2.2, "trailer_length": 3.1}
 
 
@@ -120,13 +121,13 @@ def test_trailer_icr_is_consistent_with_the_motion():
     s = tr.initial(p)
     for _ in range(150):
         s = tr.step(s, p, L.dt)
-    phi = tr.steer_at(float(s[tr.IX["t"]]), p)
+    phi = tr.steer_at(float(s[tr.STATE["t"]]), p)
     c0, c1 = tr.icrs(s, p, phi)
-    tp = tr.trailer_params(p)
+    tp = p.model.rig
     h = 1e-6
     s2 = tr.step(s, p, h)
     for point in (kin.trailer_axle_position, kin.hitch_position):
-        p_a, p_b = np.array(point(s[:4], tp)), np.array(point(s2[:4], tp))
+        p_a, p_b = np.array(point(tr.rig_of(s), tp)), np.array(point(tr.rig_of(s2), tp))
         vel = (p_b - p_a) / h
         rel = p_a - np.array(c1)
         cosang = abs(vel @ rel) / (np.linalg.norm(vel) * np.linalg.norm(rel))
@@ -142,7 +143,7 @@ def test_straight_driving_has_no_tractor_icr_but_a_trailer_icr_after_a_swerve():
     s = tr.initial(p)
     c0, c1 = tr.icrs(s, p, 0.0)
     assert c0 is None and c1 is None  # aligned and straight: everything translates
-    s[tr.IX["psi1"]] = 0.2  # trailer still turned: it rotates while straightening
+    s[tr.STATE["psi1"]] = 0.2  # trailer still turned: it rotates while straightening
     c0, c1 = tr.icrs(s, p, 0.0)
     assert c0 is None and c1 is not None
 
@@ -155,7 +156,7 @@ def test_reversing_stops_at_the_hitch_limit_and_warns():
         run.advance(0.1)
         status = run.readouts()["status"]
         warned = warned or status.startswith("JACKKNIFE")
-        if run.state[tr.IX["stopped"]] >= 0.5:
+        if run.state[tr.STATE["stopped"]] >= 0.5:
             break
     assert warned
     assert run.readouts()["status"].startswith("jackknifed")
@@ -163,7 +164,7 @@ def test_reversing_stops_at_the_hitch_limit_and_warns():
     run.advance(1.0)
     keep = [i for i, n in enumerate(L.state_names) if n != "t"]
     assert np.array_equal(run.state[keep], frozen[keep])
-    assert abs(kin.hitch_angle(run.state[:4])) >= tr.HITCH_LIMIT
+    assert abs(kin.hitch_angle(tr.rig_of(run.state))) >= tr.HITCH_LIMIT
 
 
 def test_sine_profile():

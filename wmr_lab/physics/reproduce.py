@@ -26,6 +26,8 @@ import json
 import math
 import sys
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -87,7 +89,7 @@ DT_OUT = 0.02
 RTOL, ATOL = 1e-6, 1e-8
 
 
-def _case(name, kind, controller, trajectory, mu, t_end, start, params=None, extra=None):
+def _run_case(name, kind, controller, trajectory, mu, t_end, start, params=None, extra=None):
     t0 = time.perf_counter()
     res = simulate(
         controller,
@@ -130,9 +132,21 @@ def _case(name, kind, controller, trajectory, mu, t_end, start, params=None, ext
     return out
 
 
-def run() -> dict:
-    """Run every case (no caching) and return the JSON-ready results."""
+def run(progress: Callable[[float, str], None] | None = None) -> dict:
+    """Run every case (no caching) and return the JSON-ready results.
+
+    ``progress(fraction, case_name)`` is called after each case (the live lab shows it)."""
     t_all = time.perf_counter()
+    total = 7 * len(MU_PEAKS) + 2  # 5 cases and 2 traction checks per μ, 2 symmetry cases
+    done: list[str] = []
+
+    def _case(name: str, *args: Any, **kwargs: Any) -> dict:
+        out = _run_case(name, *args, **kwargs)
+        done.append(name)
+        if progress is not None:
+            progress(len(done) / total, name)
+        return out
+
     p = PlatformParams()
     pid = PIDController(p)
     mb = ModelBasedController(p)
