@@ -1,4 +1,9 @@
-"""# Omni-wheels and invertibility (slides 15–16)
+"""# Omni-wheels and invertibility
+
+Slides 15–16: a robot on three omni-wheels (or four mecanum wheels) moves in any direction and
+turns on the spot. See the wheel rates θ̇ = [R](ẋ, ẏ, ψ̇), the barrels' sliding speeds, what is
+lost when L1 + L2 + L3 = 0 makes [R] singular, and why the sliding speeds alone cannot turn the
+robot.
 
 ## One omni-wheel (slide 15)
 
@@ -63,9 +68,8 @@ sliding matrix cannot produce forward motion. The L and α sliders apply to the 
 - grey arrow: the commanded velocity; green: the velocity the robot actually has;
 - red marker, arc or arrow: the motion that is lost (singular) or nearly lost (warning);
 - the robot drives on a 2.5 m × 2.5 m tile (grey square): leaving one side it comes back on the
-  other (x, y in the
-  readouts are the true position). The wheels are drawn at one size; they turn so that they
-  roll on the floor.
+  other (x, y in the readouts are the true position). The wheels are drawn at one size; they
+  turn so that they roll on the floor.
 
 Source: A. Ghosal, *Robotics: basics and advanced concepts*, NPTEL 2020, slides 15–16
 (omni-wheel of Balakrishna & Ghosal, 1995).
@@ -73,7 +77,6 @@ Source: A. Ghosal, *Robotics: basics and advanced concepts*, NPTEL 2020, slides 
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -85,10 +88,11 @@ from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
-    Lesson,
     Param,
     Params,
     Readout,
+    Rerun,
+    StateLayout,
     Trajectory,
     choice,
     degrees_readout,
@@ -147,10 +151,8 @@ PARAMS = (
         math.radians(1),
         math.radians(20),
         "Counter-clockwise positive",
-        "float",
-        (),
-        "°/s",
-        180 / math.pi,
+        display_unit="°/s",
+        display_scale=180 / math.pi,
     ),
     number("L1", "L1 (wheel 1 contact distance)", "m", -0.6, 0.6, 0.01, 0.30, "Signed"),
     number("L2", "L2 (wheel 2 contact distance)", "m", -0.6, 0.6, 0.01, 0.25, "Signed"),
@@ -169,7 +171,12 @@ PARAMS = (
     ),
 )
 
-STATE_NAMES = ("x", "y", "psi", "theta_1", "theta_2", "theta_3", "theta_4", "barrel_1")
+# the pose, the four wheel angles (theta_4: mecanum only) and the close-up barrel's angle
+STATE = StateLayout(
+    ("pose", ("x", "y", "psi")),
+    ("theta", ("theta_1", "theta_2", "theta_3", "theta_4")),
+    "barrel_1",
+)
 
 
 def _rate_readout(name: str, label: str) -> Readout:
@@ -206,7 +213,7 @@ READOUTS = (
 # --------------------------------------------------------------------------- physics
 @dataclass(frozen=True)
 class Kin:
-    """Everything that depends on the parameters only (not on the pose)."""
+    """Everything that depends on the parameters only (not on the pose): ``p.model``."""
 
     geometry: omni.WheelGeometry
     axles: np.ndarray  # (N, 2) axle directions a_i = (d_y, -d_x) (omni.py's convention)
@@ -230,15 +237,10 @@ class Kin:
         return len(self.theta_dot)
 
 
-def _geometry(p: Params) -> omni.WheelGeometry:
-    if p.robot == MECANUM:
-        return omni.mecanum_geometry(MEC_HALF_LENGTH, MEC_HALF_WIDTH, float(p.r))
-    return omni.three_wheel_geometry((p.L1, p.L2, p.L3), float(p.r), float(p.alpha))
-
-
-def _axles(g: omni.WheelGeometry) -> np.ndarray:
+def _drives_axles(g: omni.WheelGeometry) -> tuple[np.ndarray, np.ndarray]:
+    """Unit drive directions d and axles a = d turned −90° (omni.py's convention), (N, 2)."""
     d = g.drive_dirs / np.linalg.norm(g.drive_dirs, axis=1)[:, None]
-    return np.column_stack([d[:, 1], -d[:, 0]])
+    return d, np.column_stack([d[:, 1], -d[:, 0]])
 
 
 def contact_twist(
@@ -254,8 +256,7 @@ def contact_twist(
     inconsistent (they would need slip).
     """
     n = len(theta_dot)
-    d = g.drive_dirs / np.linalg.norm(g.drive_dirs, axis=1)[:, None]
-    a = _axles(g)
+    d, a = _drives_axles(g)
     m = np.zeros((2 * n, 3 + n))
     b = np.zeros(2 * n)
     for i in range(n):
@@ -275,43 +276,38 @@ def contact_twist(
 
 def _null_twist(m: np.ndarray) -> np.ndarray:
     """Unit right-singular vector of the smallest singular value (sign: largest part > 0)."""
-    vt = np.linalg.svd(m)[2]
-    t = vt[-1].copy()
-    if t[np.argmax(np.abs(t))] < 0:
-        t = -t
-    return t
+    t = np.linalg.svd(m)[2][-1].copy()
+    return -t if t[np.argmax(np.abs(t))] < 0 else t
 
 
-@functools.lru_cache(maxsize=256)
-def _kin_cached(key: tuple[tuple[str, Any], ...]) -> Kin:
-    p = Params(dict(key))
-    g = _geometry(p)
-    wm = g.matrix()
-    sm = g.sliding()
-    cmd = np.array([p.u, p.v, p.w], dtype=float)
+def prepare(p: Params) -> Kin:
+    """The wheel rates, sliding speeds and motion for these parameters."""
+    L = (float(p.L1), float(p.L2), float(p.L3))
     three = p.robot != MECANUM
-    reason = omni.singular_geometry((p.L1, p.L2, p.L3), p.alpha) if three else None
+    if three:
+        g = omni.three_wheel_geometry(L, float(p.r), float(p.alpha))
+    else:
+        g = omni.mecanum_geometry(MEC_HALF_LENGTH, MEC_HALF_WIDTH, float(p.r))
+    wm, sm = g.matrix(), g.sliding()
+    cmd = np.array([p.u, p.v, p.w], dtype=float)
     s_sol = omni.solve_body_velocity(sm, sm @ cmd)
-    achieved = None
     if p.sliding_only:
         # the barrels are driven with sigma = [S] command; [S] has rank 2, so the robot
         # moves with the least-squares twist [S]^+ sigma (the lost part is dropped) and the
         # wheels turn freely with it
         move = s_sol.velocity
         theta_dot = wm @ move
-        achieved, _sig, _res = contact_twist(g, theta_dot)
-        r_sol = omni.solve_body_velocity(wm, theta_dot)
     else:
         theta_dot = wm @ cmd
-        r_sol = omni.solve_body_velocity(wm, theta_dot)
-        achieved, _sig, _res = contact_twist(g, theta_dot)
+    r_sol = omni.solve_body_velocity(wm, theta_dot)
+    achieved = contact_twist(g, theta_dot)[0]
+    if not p.sliding_only:
         # determined: move as the wheels' contact kinematics say; singular: pseudo-inverse
         move = achieved if achieved is not None else r_sol.velocity
-    sigma = sm @ move
     lost = weak = None
     if p.sliding_only:
         if three:
-            basis = omni.unreachable_motion((p.L1, p.L2, p.L3), alpha=p.alpha)
+            basis = omni.unreachable_motion(L, alpha=p.alpha)
             lost = basis[0] if len(basis) else None
         elif s_sol.rank < 3:
             lost = _null_twist(sm)
@@ -319,32 +315,25 @@ def _kin_cached(key: tuple[tuple[str, Any], ...]) -> Kin:
         lost = _null_twist(wm)
     elif r_sol.condition_number > COND_WARN:
         weak = _null_twist(wm)
-    a = _axles(g)
-    d = g.drive_dirs / np.linalg.norm(g.drive_dirs, axis=1)[:, None]
-    free = np.cos(g.alpha)[:, None] * d + np.sin(g.alpha)[:, None] * a
+    d, a = _drives_axles(g)
     return Kin(
         geometry=g,
         axles=a,
-        free_dirs=free,
+        free_dirs=np.cos(g.alpha)[:, None] * d + np.sin(g.alpha)[:, None] * a,
         command=cmd,
         move=np.asarray(move, dtype=float),
         theta_dot=np.asarray(theta_dot, dtype=float),
-        sigma=np.asarray(sigma, dtype=float),
+        sigma=np.asarray(sm @ move, dtype=float),
         achieved=achieved,
         rank_r=r_sol.rank,
         rank_s=s_sol.rank,
         s_min=r_sol.smallest_singular_value,
         cond=r_sol.condition_number,
-        det=omni.omni_det((p.L1, p.L2, p.L3), p.r, p.alpha) if three else None,
+        det=omni.omni_det(L, p.r, p.alpha) if three else None,
         lost=lost,
         weak=weak,
-        reason=reason,
+        reason=omni.singular_geometry(L, p.alpha) if three else None,
     )
-
-
-def kinematics(p: Params) -> Kin:
-    """The wheel rates, sliding speeds and motion for these parameters (cached)."""
-    return _kin_cached(tuple(sorted(p.items())))
 
 
 # A well-conditioned reference three-wheel robot (L = 1 m, r = 1 m, alpha = 90 deg):
@@ -360,17 +349,20 @@ def advance_pose(pose: np.ndarray, twist: np.ndarray, dt: float) -> np.ndarray:
 
 
 def initial(p: Params) -> np.ndarray:
-    return np.zeros(len(STATE_NAMES))
+    return np.zeros(len(STATE))
 
 
 def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
-    k = kinematics(p)
-    new = np.array(state, dtype=float)
-    new[:3] = advance_pose(np.asarray(state[:3], dtype=float), k.move, dt)
-    new[3 : 3 + k.n] = state[3 : 3 + k.n] + k.theta_dot * dt
+    k: Kin = p.model
+    s = STATE.view(state)
+    theta = np.array(s.theta)
+    theta[: k.n] += k.theta_dot * dt
     rho = BARREL_FRACTION * float(p.r)
-    new[7] = state[7] + k.sigma[0] / rho * dt
-    return new
+    return STATE.pack(
+        pose=advance_pose(np.array(s.pose), k.move, dt),
+        theta=theta,
+        barrel_1=s.barrel_1 + k.sigma[0] / rho * dt,
+    )
 
 
 def describe_twist(t: np.ndarray) -> str:
@@ -422,7 +414,7 @@ def _clean(x: float) -> float:
 
 
 def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
-    k = kinematics(p)
+    k: Kin = p.model
     status, lost = _status(k, p)
     out: dict[str, Any] = {"status": status, "lost": lost}
     for i in range(4):
@@ -441,33 +433,24 @@ def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
         diff = k.command - k.achieved
         out["mismatch_lin"] = float(math.hypot(diff[0], diff[1]))
         out["mismatch_rot"] = float(abs(diff[2]))
-    out["x"], out["y"], out["psi"] = float(state[0]), float(state[1]), float(state[2])
+    out["x"], out["y"], out["psi"] = (float(c) for c in STATE.view(state).pose)
     return out
 
 
 # --------------------------------------------------------------------------- actions
-def _command(u: float, vv: float, w: float) -> Any:
-    def apply(state: np.ndarray, p: Params) -> tuple[np.ndarray, dict[str, Any]]:
-        return np.array(state, dtype=float), {"u": u, "v": vv, "w": w}
-
-    return apply
-
-
 def _reset_pose(state: np.ndarray, p: Params) -> tuple[np.ndarray, dict[str, Any]]:
-    new = np.array(state, dtype=float)
-    new[:3] = 0.0
-    return new, {}
+    return STATE.replace(state, pose=0.0), {}
 
 
 SPIN_RATE = math.radians(45)
 DIAG = 0.3 / math.sqrt(2.0)
 
 ACTIONS = (
-    Action("move_x", "Move +x", _command(0.3, 0.0, 0.0), "ẋ = 0.3 m/s, no turning"),
-    Action("move_y", "Move +y", _command(0.0, 0.3, 0.0), "ẏ = 0.3 m/s (sideways), no turning"),
-    Action("diagonal", "Move diagonally", _command(DIAG, DIAG, 0.0), "0.3 m/s at 45°"),
-    Action("spin", "Turn on the spot", _command(0.0, 0.0, SPIN_RATE), "ψ̇ = 45°/s, ẋ = ẏ = 0"),
-    Action("stop", "Stop", _command(0.0, 0.0, 0.0), "All commands zero"),
+    Action.preset("move_x", "Move +x", "ẋ = 0.3 m/s, no turning", u=0.3, v=0.0, w=0.0),
+    Action.preset("move_y", "Move +y", "ẏ = 0.3 m/s (sideways), no turning", u=0.0, v=0.3, w=0.0),
+    Action.preset("diagonal", "Move diagonally", "0.3 m/s at 45°", u=DIAG, v=DIAG, w=0.0),
+    Action.preset("spin", "Turn on the spot", "ψ̇ = 45°/s, ẋ = ẏ = 0", u=0.0, v=0.0, w=SPIN_RATE),
+    Action.preset("stop", "Stop", "All commands zero", u=0.0, v=0.0, w=0.0),
     Action("reset_pose", "Reset pose", _reset_pose, "Back to x = y = 0, ψ = 0"),
 )
 
@@ -478,13 +461,12 @@ AGREE_CMD = {"u": 0.25, "v": -0.12, "w": math.radians(40)}
 SINGULAR_L = {"L1": 0.30, "L2": -0.10, "L3": -0.20}
 
 
-def _check_agree(traj: Trajectory) -> CheckResult:
+def _check_agree(traj: Trajectory, rerun: Rerun) -> CheckResult:
     lin = traj.readouts["mismatch_lin"]
     rot = traj.readouts["mismatch_rot"]
     worst = max(float(np.max(lin)), float(np.max(rot))) if np.all(np.isfinite(lin)) else math.inf
-    det = omni.omni_det(
-        (traj.params.L1, traj.params.L2, traj.params.L3), traj.params.r, traj.params.alpha
-    )
+    p = traj.params
+    det = omni.omni_det((p.L1, p.L2, p.L3), p.r, p.alpha)
     ok = worst < 1e-9 and abs(det) > 0
     return CheckResult(
         ok,
@@ -493,7 +475,7 @@ def _check_agree(traj: Trajectory) -> CheckResult:
     )
 
 
-def _check_spin(traj: Trajectory) -> CheckResult:
+def _check_spin(traj: Trajectory, rerun: Rerun) -> CheckResult:
     x, y, psi = traj.state("x"), traj.state("y"), traj.state("psi")
     drift = float(np.max(np.hypot(x - x[0], y - y[0])))
     turned = float(psi[-1] - psi[0])
@@ -507,21 +489,17 @@ def _check_spin(traj: Trajectory) -> CheckResult:
 
 
 def _finite_readouts(values: dict[str, Any]) -> bool:
-    for value in values.values():
-        if value is None or isinstance(value, str):
-            continue
-        if not math.isfinite(float(value)):
-            return False
-    return True
+    numbers = [float(x) for x in values.values() if x is not None and not isinstance(x, str)]
+    return all(math.isfinite(x) for x in numbers)
 
 
-def _check_singular(traj: Trajectory) -> CheckResult:
+def _check_singular(traj: Trajectory, rerun: Rerun) -> CheckResult:
     p = traj.params
     near = p.replace(L3=-0.18)  # L1 + L2 + L3 = 0.02 m
     r_near = readouts(traj.states[-1], near)
     r_sing = [readouts(s, p) for s in traj.states[:: max(1, len(traj.states) // 20)]]
     last = r_sing[-1]
-    k = kinematics(p)
+    k: Kin = p.model
     lost_part = float(abs(np.dot(k.move, k.lost))) if k.lost is not None else math.inf
     ok = (
         str(r_near["status"]).startswith("warning")
@@ -539,7 +517,7 @@ def _check_singular(traj: Trajectory) -> CheckResult:
     )
 
 
-def _check_sliding(traj: Trajectory) -> CheckResult:
+def _check_sliding(traj: Trajectory, rerun: Rerun) -> CheckResult:
     p = traj.params
     psi = traj.state("psi")
     t = float(traj.t[-1] - traj.t[0])
@@ -605,89 +583,55 @@ def _wrap(c: float) -> float:
     return (c + TILE) % (2 * TILE) - TILE
 
 
-def _quat_from_matrix(m: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = (0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s)
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = ((m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s)
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = ((m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = ((m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s)
-    n = math.sqrt(sum(c * c for c in q))
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+Quat = tuple[float, float, float, float]
 
 
-def _barrels(alpha: float) -> list[tuple[tuple[float, float, float], tuple[float, ...]]]:
+def _barrels(alpha: float) -> list[tuple[tuple[float, float, float], Quat]]:
     """Close-up barrels: (position, orientation) in the wheel frame (x drive, y axle side).
 
     A barrel at rim angle φ has its axis b = sin α t + cos α ŷ (t the rim tangent, ŷ the
-    wheel axis): the angle between b and the wheel axis is α. The cylinder's own axis (+z)
-    is mapped onto b, its x axis onto the outward radial direction.
+    wheel axis): the angle between b and the wheel axis is α. The cylinder's own axis (+z) is
+    mapped onto b and its x axis onto the outward radial direction: a turn by −φ about ŷ takes
+    x to the radial direction and z to t, then a turn by α − 90° about the radial direction
+    tilts z onto b.
     """
-    out = []
     rc = CLOSE_R - CLOSE_RHO
+    tilt = v.quat_axis("x", alpha - math.pi / 2)
+    out = []
     for y_off, phase in ((-0.08, 0.0), (0.08, math.pi / N_PER_ROW)):
         for k in range(N_PER_ROW):
             phi = phase + 2 * math.pi * k / N_PER_ROW - math.pi / 2
-            radial = np.array([math.cos(phi), 0.0, math.sin(phi)])
-            tangent = np.array([-math.sin(phi), 0.0, math.cos(phi)])
-            b = math.sin(alpha) * tangent + math.cos(alpha) * np.array([0.0, 1.0, 0.0])
-            b /= np.linalg.norm(b)
-            yax = np.cross(b, radial)
-            rot = np.column_stack([radial, yax, b])
-            pos = (rc * radial[0], y_off, rc * radial[2])
-            out.append((pos, _quat_from_matrix(rot)))
+            pos = (rc * math.cos(phi), y_off, rc * math.sin(phi))
+            out.append((pos, v.quat_mul(v.quat_axis("y", -phi), tilt)))
     return out
 
 
 def build(view: Any, p: Params) -> dict[str, Any]:
     sc = view.scene
-    h: dict[str, Any] = {"robot": sc.add_frame("/robot", show_axes=False)}
+    z_body = R_VIS + 0.02
+    h: dict[str, Any] = {"robot": sc.add_frame("/robot", show_axes=False), "text": {}}
     h["disc"] = sc.add_cylinder(
-        "/robot/body_disc",
-        radius=0.13,
-        height=0.05,
-        color=v.BODY,
-        wxyz=(1.0, 0.0, 0.0, 0.0),
-        position=(0.0, 0.0, R_VIS + 0.02),
+        "/robot/body_disc", radius=0.13, height=0.05, color=v.BODY, position=(0.0, 0.0, z_body)
     )
+    width = 2 * MEC_HALF_WIDTH - 0.09
     h["box"] = v.add_body(
-        sc,
-        "/robot/body_box",
-        2 * MEC_HALF_LENGTH,
-        2 * MEC_HALF_WIDTH - 0.09,
-        0.05,
-        position=(0.0, 0.0, R_VIS + 0.02),
+        sc, "/robot/body_box", 2 * MEC_HALF_LENGTH, width, 0.05, position=(0.0, 0.0, z_body)
     )
     heading = v.add_arrows(sc, "/robot/heading", 1, color=(250, 250, 250), radius=0.012)
     v.set_arrows(heading, np.zeros((1, 2)), np.array([[0.12, 0.0]]), z=R_VIS + 0.05)
     h["arms"] = v.add_segments(sc, "/robot/arms", 4, color=v.BODY, thickness=6.0)
     h["wheels"] = [
         v.add_wheel(
-            sc,
-            f"/robot/wheel_{i + 1}",
-            R_VIS,
-            0.035,
-            color=(150, 30, 40) if i == 0 else v.WHEEL,
+            sc, f"/robot/wheel_{i + 1}", R_VIS, 0.035, color=(150, 30, 40) if i == 0 else v.WHEEL
         )
         for i in range(4)
     ]
     h["bars"] = v.add_segments(sc, "/robot/rate_bars", 4, color=(245, 140, 20), thickness=9.0)
     h["bar_zero"] = v.add_segments(sc, "/robot/rate_zero", 4, color=(90, 90, 90), thickness=2.0)
-    h["bar_labels"] = [
-        sc.add_label(
+    for i in range(4):
+        h[f"bar_label_{i}"] = sc.add_label(
             f"/robot/rate_label_{i + 1}", text="", position=(0.0, 0.0, 0.7), font_screen_scale=0.8
         )
-        for i in range(4)
-    ]
-    h["label_text"] = [""] * 4
     h["sigma"] = [
         v.add_arrows(sc, f"/robot/sigma_{i + 1}", 1, color=v.SLIP, radius=0.01) for i in range(4)
     ]
@@ -697,7 +641,6 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["lost_arc"] = v.add_segments(sc, "/robot/lost_arc", ARC_N + 2, color=v.ICR, thickness=4.0)
     h["lost_dir"] = v.add_arrows(sc, "/robot/lost_direction", 2, color=v.ICR, radius=0.015)
     h["lost_label"] = sc.add_label("/robot/lost_label", text="", position=(0.0, 0.0, 0.5))
-    h["lost_text"] = ""
     h["trail"] = v.add_trail(
         sc, "/omni/trail", color=v.TRAIL, thickness=2.5, wrap=TILE, max_jump=0.5
     )
@@ -707,9 +650,7 @@ def build(view: Any, p: Params) -> dict[str, Any]:
 
     # close-up of wheel 1
     cx, cy = CLOSE_POS
-    h["close"] = sc.add_frame(
-        "/closeup", show_axes=False, position=(cx, cy, 0.0), wxyz=v.quat_yaw(CLOSE_YAW)
-    )
+    sc.add_frame("/closeup", show_axes=False, position=(cx, cy, 0.0), wxyz=v.quat_yaw(CLOSE_YAW))
     h["close_wheel"] = sc.add_frame("/closeup/wheel", show_axes=False, position=(0, 0, CLOSE_R))
     sc.add_cylinder(
         "/closeup/wheel/hub",
@@ -718,88 +659,78 @@ def build(view: Any, p: Params) -> dict[str, Any]:
         color=(200, 60, 70),
         wxyz=v.quat_axis("x", math.pi / 2),
     )
-    sc.add_box(
-        "/closeup/wheel/spoke",
-        dimensions=(2 * (CLOSE_R - CLOSE_RHO), 0.28, 0.05),
-        color=v.SPOKE,
-    )
-    h["barrel_frames"] = []
-    h["barrel_spins"] = []
+    spoke = (2 * (CLOSE_R - CLOSE_RHO), 0.28, 0.05)
+    sc.add_box("/closeup/wheel/spoke", dimensions=spoke, color=v.SPOKE)
+    h["barrel_frames"], h["barrel_spins"] = [], []
     for j, (pos, q) in enumerate(_barrels(float(p.alpha))):
-        f = sc.add_frame(f"/closeup/wheel/barrel_{j}", show_axes=False, position=pos, wxyz=q)
-        s = sc.add_frame(f"/closeup/wheel/barrel_{j}/spin", show_axes=False)
+        path = f"/closeup/wheel/barrel_{j}"
+        h["barrel_frames"].append(sc.add_frame(path, show_axes=False, position=pos, wxyz=q))
+        h["barrel_spins"].append(sc.add_frame(f"{path}/spin", show_axes=False))
         sc.add_cylinder(
-            f"/closeup/wheel/barrel_{j}/spin/roller",
+            f"{path}/spin/roller",
             radius=CLOSE_RHO,
             height=0.2,
             color=(175, 178, 190),
             radial_segments=16,
         )
         sc.add_box(
-            f"/closeup/wheel/barrel_{j}/spin/stripe",
+            f"{path}/spin/stripe",
             dimensions=(0.03, 0.04, 0.19),
             color=(250, 210, 60),
             position=(CLOSE_RHO - 0.01, 0.0, 0.0),
         )
-        h["barrel_frames"].append(f)
-        h["barrel_spins"].append(s)
     h["barrel_alpha"] = float(p.alpha)
-    h["close_drive"] = v.add_arrows(sc, "/closeup/drive", 1, color=(40, 90, 220), radius=0.018)
-    h["close_slide"] = v.add_arrows(sc, "/closeup/slide", 1, color=v.SLIP, radius=0.018)
-    h["close_sum"] = v.add_arrows(sc, "/closeup/centre_velocity", 1, color=v.VELOCITY, radius=0.018)
+    for key, path, color in (
+        ("close_drive", "drive", (40, 90, 220)),
+        ("close_slide", "slide", v.SLIP),
+        ("close_sum", "centre_velocity", v.VELOCITY),
+    ):
+        h[key] = v.add_arrows(sc, f"/closeup/{path}", 1, color=color, radius=0.018)
+    top = 2 * CLOSE_R
     sc.add_label(
         "/closeup/title",
         text="wheel 1, close-up",
-        position=(0.0, 0.0, 2 * CLOSE_R + 0.22),
+        position=(0.0, 0.0, top + 0.22),
         anchor="bottom-center",
     )
     h["close_label"] = sc.add_label(
         "/closeup/label",
         text="",
-        position=(0.0, 0.0, 2 * CLOSE_R + 0.12),
+        position=(0.0, 0.0, top + 0.12),
         anchor="bottom-center",
         font_screen_scale=0.85,
     )
-    h["close_text"] = ""
     return h
 
 
-def _set_text(h: dict[str, Any], key: str, handle: Any, text: str) -> None:
-    if h[key] != text:
-        h[key] = text
-        handle.text = text
+def _set_text(h: dict[str, Any], key: str, text: str) -> None:
+    """Set the label ``h[key]``'s text, only when it changed."""
+    if h["text"].get(key) != text:
+        h["text"][key] = text
+        h[key].text = text
 
 
 def _draw_lost(h: dict[str, Any], k: Kin) -> None:
     twist = k.lost if k.lost is not None else k.weak
-    show = twist is not None
     for key in ("lost_marker", "lost_arc", "lost_dir", "lost_label"):
         h[key].visible = False
-    if not show:
+    if twist is None:
         return
     ux, uy, w = (float(c) for c in twist)
     prefix = "lost" if k.lost is not None else "nearly lost"
-    centre = None
-    if abs(w) > 1e-6:
-        c = np.array([-uy / w, ux / w])
-        if np.linalg.norm(c) < 3.0:
-            centre = c
-    if centre is not None:
+    centre = np.array([-uy / w, ux / w]) if abs(w) > 1e-6 else None
+    if centre is not None and np.linalg.norm(centre) < 3.0:
         rad = 0.32 if np.linalg.norm(centre) < 0.15 else 0.2
-        ang = np.linspace(0.0, 1.7 * math.pi, ARC_N + 1)
         sgn = 1.0 if w > 0 else -1.0
-        pts = centre + rad * np.column_stack([np.cos(sgn * ang), np.sin(sgn * ang)])
-        segs = np.stack([pts[:-1], pts[1:]], axis=1)
+        ang = sgn * np.linspace(0.0, 1.7 * math.pi, ARC_N + 1)
+        pts = centre + rad * np.column_stack([np.cos(ang), np.sin(ang)])
         tip = pts[-1]
-        tangent = sgn * np.array([-math.sin(sgn * ang[-1]), math.cos(sgn * ang[-1])])
+        tangent = sgn * np.array([-math.sin(ang[-1]), math.cos(ang[-1])])
         normal = np.array([-tangent[1], tangent[0]])
-        head = np.array(
-            [
-                [tip, tip - 0.07 * tangent + 0.04 * normal],
-                [tip, tip - 0.07 * tangent - 0.04 * normal],
-            ]
-        )
-        v.set_segments(h["lost_arc"], np.concatenate([segs, head]), z=0.04)
+        barbs = [tip - 0.07 * tangent + side * 0.04 * normal for side in (1.0, -1.0)]
+        head = np.array([[tip, barb] for barb in barbs])
+        segs = np.concatenate([np.stack([pts[:-1], pts[1:]], axis=1), head])
+        v.set_segments(h["lost_arc"], segs, z=0.04)
         h["lost_marker"].position = (float(centre[0]), float(centre[1]), 0.04)
         h["lost_label"].position = (float(centre[0]), float(centre[1]), 0.45)
         h["lost_marker"].visible = h["lost_arc"].visible = True
@@ -811,7 +742,7 @@ def _draw_lost(h: dict[str, Any], k: Kin) -> None:
         h["lost_label"].position = (float(0.6 * d[0]), float(0.6 * d[1]), 0.12)
         text = f"{prefix}: translation along this line"
     h["lost_label"].visible = True
-    _set_text(h, "lost_text", h["lost_label"], text)
+    _set_text(h, "lost_label", text)
 
 
 def _draw_closeup(h: dict[str, Any], k: Kin, state: np.ndarray, p: Params) -> None:
@@ -821,38 +752,31 @@ def _draw_closeup(h: dict[str, Any], k: Kin, state: np.ndarray, p: Params) -> No
         for f, (pos, q) in zip(h["barrel_frames"], _barrels(alpha), strict=True):
             f.position = pos
             f.wxyz = q
-    h["close_wheel"].wxyz = v.quat_axis("y", float(state[3]))
-    spin = v.quat_axis("z", float(state[7]))
-    for s in h["barrel_spins"]:
-        s.wxyz = spin
+    s = STATE.view(state)
+    h["close_wheel"].wxyz = v.quat_axis("y", s.theta_1)
+    spin = v.quat_axis("z", s.barrel_1)
+    for f in h["barrel_spins"]:
+        f.wxyz = spin
     r = float(p.r)
     td, sg = _clean(k.theta_dot[0]), _clean(k.sigma[0])
     vd, va = omni.omni_wheel_centre_velocity(r, td, sg, alpha)
     # close-up frame: drive direction d = +x, axle a = -y (omni.py: a = d turned -90 deg)
     c = CLOSE_SCALE
     start = np.array([[0.0, -0.3]])
+    slide = [c * sg * math.cos(alpha), -c * sg * math.sin(alpha)]
     v.set_arrows(h["close_drive"], start, np.array([[c * r * td, 0.0]]), z=0.02)
-    v.set_arrows(
-        h["close_slide"],
-        start,
-        np.array([[c * sg * math.cos(alpha), -c * sg * math.sin(alpha)]]),
-        z=0.03,
-    )
+    v.set_arrows(h["close_slide"], start, np.array([slide]), z=0.03)
     v.set_arrows(h["close_sum"], start, np.array([[c * float(vd), -c * float(va)]]), z=0.04)
     rho = BARREL_FRACTION * r
     text = f"θ̇₁ = {td:.2f} rad/s · σ₁ = {sg:.3f} m/s · barrels turn at σ₁/ρ = {sg / rho:.1f} rad/s"
-    _set_text(h, "close_text", h["close_label"], text)
-
-
-def _draw_trail(h: dict[str, Any], history: Any) -> None:
-    if history is not None and len(history) >= 1:
-        h["trail"].update(history, history.states[:, :2])  # folded onto the floor tile
+    _set_text(h, "close_label", text)
 
 
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
-    k = kinematics(p)
+    k: Kin = p.model
+    s = STATE.view(state)
     mec = p.robot == MECANUM
-    v.set_pose(h["robot"], _wrap(float(state[0])), _wrap(float(state[1])), float(state[2]))
+    v.set_pose(h["robot"], _wrap(s.x), _wrap(s.y), s.psi)
     h["disc"].visible = not mec
     h["box"].visible = mec
     g = k.geometry
@@ -861,32 +785,23 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     zero = np.zeros((4, 2, 3))
     for i in range(4):
         shown = i < k.n
-        h["wheels"][i].frame.visible = shown
-        h["bar_labels"][i].visible = shown
-        h["sigma"][i].visible = shown
+        for handle in (h["wheels"][i].frame, h[f"bar_label_{i}"], h["sigma"][i]):
+            handle.visible = shown
         if not shown:
             continue
         px, py = (float(c) for c in g.positions[i])
         d = g.drive_dirs[i]
-        roll = float(state[3 + i]) * float(p.r) / R_VIS
+        roll = float(s.theta[i]) * float(p.r) / R_VIS
         h["wheels"][i].set(px, py, math.atan2(float(d[1]), float(d[0])), roll)
         arms[i, 1] = (px, py)
         length = float(np.clip(BAR_SCALE * k.theta_dot[i], -BAR_MAX, BAR_MAX))
         bars[i] = [(px, py, BAR_BASE), (px, py, BAR_BASE + length)]
-        a = k.axles[i]
-        zero[i] = [
-            (px - 0.05 * a[0], py - 0.05 * a[1], BAR_BASE),
-            (px + 0.05 * a[0], py + 0.05 * a[1], BAR_BASE),
-        ]
-        lab = h["bar_labels"][i]
-        lab.position = (px, py, BAR_BASE + max(length, 0.0) + 0.08)
-        _set_text_list(h, i, lab, f"θ̇{i + 1} {k.theta_dot[i]:+.1f}")
-        v.set_arrows(
-            h["sigma"][i],
-            np.array([[px, py]]),
-            (SIGMA_SCALE * k.sigma[i] * k.free_dirs[i])[None, :],
-            z=0.03,
-        )
+        ax, ay = 0.05 * k.axles[i]
+        zero[i] = [(px - ax, py - ay, BAR_BASE), (px + ax, py + ay, BAR_BASE)]
+        h[f"bar_label_{i}"].position = (px, py, BAR_BASE + max(length, 0.0) + 0.08)
+        _set_text(h, f"bar_label_{i}", f"θ̇{i + 1} {k.theta_dot[i]:+.1f}")
+        sigma = SIGMA_SCALE * k.sigma[i] * k.free_dirs[i]
+        v.set_arrows(h["sigma"][i], np.array([[px, py]]), sigma[None, :], z=0.03)
     v.set_segments(h["arms"], arms, z=R_VIS + 0.02)
     v.set_segments(h["bars"], bars)
     v.set_segments(h["bar_zero"], zero)
@@ -894,36 +809,10 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     v.set_arrows(h["move"], np.zeros((1, 2)), VEL_SCALE * k.move[None, :2], z=R_VIS + 0.1)
     _draw_lost(h, k)
     _draw_closeup(h, k, state, p)
-    _draw_trail(h, history)
+    if history is not None and len(history) >= 1:
+        h["trail"].update(history, history.states[:, :2])  # folded onto the floor tile
 
 
-def _set_text_list(h: dict[str, Any], i: int, handle: Any, text: str) -> None:
-    if h["label_text"][i] != text:
-        h["label_text"][i] = text
-        handle.text = text
-
-
-LESSON = Lesson(
-    id="omni",
-    title="Omni-wheels and invertibility",
-    summary=(
-        "Slides 15–16: a robot on three omni-wheels (or four mecanum wheels) moves in any "
-        "direction and turns on the spot. See the wheel rates θ̇ = [R](ẋ, ẏ, ψ̇), the barrels' "
-        "sliding speeds, what is lost when L1 + L2 + L3 = 0 makes [R] singular, and why the "
-        "sliding speeds alone cannot turn the robot."
-    ),
-    text=__doc__ or "",
-    params=PARAMS,
-    state_names=STATE_NAMES,
-    initial=initial,
-    step=step,
-    readouts=readouts,
-    readout_specs=READOUTS,
-    dt=0.01,
-    checks=CHECKS,
-    actions=ACTIONS,
-    build=build,
-    draw=draw,
-    order=50,
-    camera=((-0.45, -2.45, 2.1), (0.35, 0.35, 0.0)),
-)
+DT = 0.01
+ORDER = 50
+CAMERA = ((-0.45, -2.45, 2.1), (0.35, 0.35, 0.0))

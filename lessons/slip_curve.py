@@ -1,4 +1,9 @@
-"""# The adhesion–slip curve: stable and unstable slip (slides 17–19)
+"""# The adhesion–slip curve: stable and unstable slip
+
+One driven wheel on a road surface (slides 17–19): the tractive force μ(λ) N rises with the slip
+λ up to a peak and falls after it. Push the torque past what the wheel can hold and a light
+wheel spins up over the peak while a heavy one settles on the falling side; a hard brake locks
+it; traction control holds it just left of the peak.
 
 A driven wheel can only push the robot forward if the tyre and the ground deform, so a wheel
 that transmits force always **slips** a little (slide 17). The slip ratio is
@@ -38,10 +43,8 @@ for λ"; "steady λ from rolling" is the root reached from λ = 0).
   a large torque **settles on the falling side** (λ > λ*) without a jump. It creeps up to that
   point slowly, because λ̇ ∝ 1 / θ̇ and the wheel keeps speeding up.
 
-The issue that asked for this lesson words it the other way round ("light wheel settles on the
-falling side"); the equations above say it is the wheel that is heavy *relative to M r²* that
-settles and the light one that runs away, because only the k / (1 − λ) term can make T keep
-rising past the peak.
+It is the wheel that is heavy *relative to M r²* that settles and the light one that runs away,
+because only the k / (1 − λ) term can make T keep rising past the peak.
 
 A **brake** torque opposes the rotation and holds a stopped wheel; a hard brake locks it
 (λ = −1, the spokes stop) and the body skids to a stop at μ(1) g, less than the peak's μ* g.
@@ -77,16 +80,16 @@ the steady-state readouts assume no drag and forward driving, so they read "none
 
 Numbers: fixed step dt = 1/240 s with the linearly implicit (Rosenbrock) Euler step of the wheel
 model (the slip dynamics are stiff near λ = 0); against dt = 1/7680 s the slip differs by < 5e-3
-after the first 0.25 s and the speed by < 0.6 % over 2 s (dt = 1/60 s: 2e-2 and 3.5 %). Headless,
-with readouts and drawing at 60 Hz, it runs 12–24 times faster than real time on a shared
-2-core machine. Source: A. Ghosal, *Robotics: basics
-and advanced concepts*, NPTEL 2020, slides 17–19; Dugoff et al. 1970 (slide 19's figure).
+after the first 0.25 s and the speed by < 0.6 % over 2 s (dt = 1/60 s: 2e-2 and 3.5 %).
+
+Source: A. Ghosal, *Robotics: basics and advanced concepts*, NPTEL 2020, slides 17–19;
+Dugoff et al. 1970 (slide 19's figure).
 """
 
 from __future__ import annotations
 
-import functools
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -96,9 +99,10 @@ from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
-    Lesson,
     Params,
     Readout,
+    Rerun,
+    StateLayout,
     Trajectory,
     choice,
     number,
@@ -106,6 +110,7 @@ from wmr_lab.lab.lesson import (
 )
 from wmr_lab.physics.slip import (
     SURFACES,
+    Burckhardt,
     brentq,  # scipy loaded on first use
     burckhardt,
     scalable,
@@ -120,7 +125,7 @@ from wmr_lab.physics.wheel import (
     wheel_step,
 )
 
-DT = 1.0 / 240.0  # s (see the module text for the accuracy measured)
+DT = 1.0 / 240.0  # s (see the lesson text for the accuracy measured)
 KP = 80.0  # 1/s, traction control proportional gain (times J w)
 KI = 2000.0  # 1/s^2, traction control integral gain (times J w)
 W_MIN = 5.0  # rad/s, floor of the gain-scheduling speed w
@@ -131,7 +136,8 @@ SURFACE_CHOICES = (*SURFACES, SCALABLE)
 TORQUE_MAX = 100.0  # N m
 SETTLED = 0.005  # |lambda - heading| below which the wheel counts as settled
 
-STATE_NAMES = ("x", "v", "theta", "theta_dot", "tc_torque")
+# the wheel model's state (position, speed, wheel angle and rate) and the controller's integrator
+STATE = StateLayout(("wheel", ("x", "v", "theta", "theta_dot")), "tc_torque")
 
 PARAMS = (
     number("torque", "Drive torque τ", "N m", 0.0, TORQUE_MAX, 0.1, 7.0, "Driver's wheel torque"),
@@ -145,7 +151,9 @@ PARAMS = (
     number("mu_peak", "μ_peak (scalable curve)", "1", 0.01, 1.2, 0.01, 0.8, "Peak of 'scalable'"),
     toggle("traction", "Traction control", False, "PI slip controller on the wheel torque"),
     number("drag", "Drag coefficient", "N s²/m²", 0.0, 2.0, 0.01, 0.0, "F_drag = c v|v|"),
-    number("v0", "Start speed v₀", "m/s", 0.0, 20.0, 0.1, 2.0, "Rolling speed at reset"),
+    number(
+        "v0", "Start speed v₀", "m/s", 0.0, 20.0, 0.1, 2.0, "Rolling speed at reset", restarts=True
+    ),
 )
 
 READOUTS = (
@@ -171,80 +179,11 @@ READOUTS = (
 
 
 # --------------------------------------------------------------------------- model
-@functools.lru_cache(maxsize=64)
-def _curve_for(surface: str, mu_peak: float):
-    return scalable(mu_peak) if surface == SCALABLE else burckhardt(surface)
-
-
-def curve_of(p: Params):
-    """The adhesion curve the parameters select (mu_peak only matters for 'scalable')."""
-    return _curve_for(p.surface, float(p.mu_peak) if p.surface == SCALABLE else 0.0)
-
-
-@functools.lru_cache(maxsize=256)
-def _wheel(mass: float, radius: float, inertia: float, load: float | None, drag: float):
-    return WheelParams(mass, radius, inertia, normal_load=load, drag=drag)
-
-
-def wheel_of(p: Params) -> WheelParams:
-    """WheelParams from the lesson parameters (N = M g unless the toggle is off)."""
-    load = None if p.load_from_mass else float(p.normal_load)
-    return _wheel(float(p.mass), float(p.radius), float(p.inertia), load, float(p.drag))
-
-
-@functools.lru_cache(maxsize=64)
-def _target(curve) -> float:
-    lam_star, _ = curve.peak()
-    if curve.has_peak:
-        return TARGET_FRACTION * lam_star
-    goal = NO_PEAK_FRACTION * float(curve.mu(1.0))
-    return float(brentq(lambda s: float(curve.mu(s)) - goal, 1e-9, 1.0, xtol=1e-12))
-
-
-def target_slip(p: Params) -> float:
-    """Traction-control target: 0.9 lambda*, or where mu = 98 % of mu(1) without a peak."""
-    return _target(curve_of(p))
-
-
-def _controller(state: np.ndarray, p: Params, wp: WheelParams, curve, dt: float):
-    """(torque applied over the next step, new integrator state)."""
-    tau_d = float(p.torque)
-    if not p.traction:
-        return tau_d, tau_d
-    lam = wheel_slip(state[:4], wp)
-    err = _target(curve) - lam
-    w = max(abs(float(state[3])), abs(float(state[1])) / wp.radius, W_MIN)
-    gain = wp.inertia * w
-    tau_i = float(state[4])
-    cmd = min(max(tau_i + KP * gain * err, 0.0), tau_d)
-    new_i = min(max(tau_i + dt * KI * gain * err, 0.0), tau_d)
-    return cmd, new_i
-
-
-def wheel_torque(state: np.ndarray, p: Params) -> float:
-    """The drive torque the wheel gets now: the driver's, or traction control's command."""
-    return _controller(np.asarray(state, dtype=float), p, wheel_of(p), curve_of(p), DT)[0]
-
-
-def initial(p: Params) -> np.ndarray:
-    v0 = float(p.v0)
-    tc0 = 0.0 if p.traction else float(p.torque)
-    return np.array([0.0, v0, 0.0, v0 / float(p.radius), tc0])
-
-
-def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
-    wp, curve = wheel_of(p), curve_of(p)
-    cmd, new_i = _controller(state, p, wp, curve, dt)
-    y = wheel_step(state[:4], cmd, float(p.brake), wp, curve, dt, method="rosenbrock")
-    return np.array([y[0], y[1], y[2], y[3], new_i])
-
-
 # --- steady states (T(lambda) = tau, from the wheel model) --------------------------------
 _GRID = np.concatenate([np.linspace(0.0, 0.999, 1500), 1.0 - np.logspace(-3, -10, 120)])
 
 
-@functools.lru_cache(maxsize=4096)
-def _roots(wp: WheelParams, curve, tau: float) -> tuple[float, ...]:
+def _roots(wp: WheelParams, curve: Burckhardt, tau: float) -> tuple[float, ...]:
     """All roots of T(lambda) = tau on [0, 1), ascending (T = wmr_lab.physics.wheel.steady_torque)."""
     t = steady_torque(_GRID, wp, curve) - tau
     idx = np.nonzero(np.diff(np.signbit(t)))[0]
@@ -255,46 +194,123 @@ def _roots(wp: WheelParams, curve, tau: float) -> tuple[float, ...]:
     return tuple(out)
 
 
-@functools.lru_cache(maxsize=4096)
-def _steady(wp: WheelParams, curve, tau: float) -> tuple[float, bool]:
-    return steady_state_slip(tau, wp, curve)
+@dataclass(frozen=True)
+class Steady:
+    """The steady states of one net drive torque: roots of T(lambda) = tau, the one from rolling."""
+
+    tau: float  # rounded to 1e-9 N m
+    roots: tuple[float, ...]
+    from_rolling: float | None  # None: no steady state (the slip runs to 1)
+
+    @classmethod
+    def of(cls, wp: WheelParams, curve: Burckhardt, tau: float) -> Steady:
+        tau = round(tau, 9)
+        lam_ss, ok = steady_state_slip(tau, wp, curve)
+        return cls(tau, _roots(wp, curve, tau), lam_ss if ok else None)
 
 
-@functools.lru_cache(maxsize=256)
-def _max_torque(wp: WheelParams, curve) -> float:
-    return max_steady_torque(wp, curve)
+@dataclass(frozen=True)
+class Model:
+    """What the parameters alone fix (``p.model``)."""
+
+    wheel: WheelParams
+    curve: Burckhardt
+    target: float  # traction control's target slip
+    max_torque: float  # max steady torque (inf: none)
+    plot_rows: np.ndarray  # the mu(lambda) plot without markers (curve_rows)
+    steady: Steady | None  # for the driver's net torque, when the steady readouts cover it
 
 
-def heading_slip(lam: float, tau: float, wp: WheelParams, curve) -> float | None:
+def target_slip(curve: Burckhardt) -> float:
+    """Traction-control target: 0.9 lambda*, or where mu = 98 % of mu(1) without a peak."""
+    lam_star, _ = curve.peak()
+    if curve.has_peak:
+        return TARGET_FRACTION * lam_star
+    goal = NO_PEAK_FRACTION * float(curve.mu(1.0))
+    return float(brentq(lambda s: float(curve.mu(s)) - goal, 1e-9, 1.0, xtol=1e-12))
+
+
+def prepare(p: Params) -> Model:
+    curve = scalable(float(p.mu_peak)) if p.surface == SCALABLE else burckhardt(str(p.surface))
+    load = None if p.load_from_mass else float(p.normal_load)
+    wp = WheelParams(float(p.mass), float(p.radius), float(p.inertia), load, drag=float(p.drag))
+    tau_net = float(p.torque) - float(p.brake)
+    steady = Steady.of(wp, curve, tau_net) if p.drag == 0.0 and tau_net > 0.0 else None
+    return Model(
+        wp, curve, target_slip(curve), max_steady_torque(wp, curve), curve_rows(curve), steady
+    )
+
+
+def _controller(state: np.ndarray, p: Params, dt: float) -> tuple[float, float]:
+    """(torque applied over the next step, new integrator state)."""
+    tau_d = float(p.torque)
+    if not p.traction:
+        return tau_d, tau_d
+    m: Model = p.model
+    s = STATE.view(state)
+    err = m.target - wheel_slip(s.wheel, m.wheel)
+    w = max(abs(s.theta_dot), abs(s.v) / m.wheel.radius, W_MIN)
+    gain = m.wheel.inertia * w
+    cmd = min(max(s.tc_torque + KP * gain * err, 0.0), tau_d)
+    new_i = min(max(s.tc_torque + dt * KI * gain * err, 0.0), tau_d)
+    return cmd, new_i
+
+
+def wheel_torque(state: np.ndarray, p: Params) -> float:
+    """The drive torque the wheel gets now: the driver's, or traction control's command."""
+    return _controller(np.asarray(state, dtype=float), p, DT)[0]
+
+
+def initial(p: Params) -> np.ndarray:
+    v0 = float(p.v0)
+    tc0 = 0.0 if p.traction else float(p.torque)
+    return STATE.pack(wheel=(0.0, v0, 0.0, v0 / float(p.radius)), tc_torque=tc0)
+
+
+def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
+    m: Model = p.model
+    cmd, new_i = _controller(state, p, dt)
+    y = wheel_step(
+        STATE.view(state).wheel, cmd, float(p.brake), m.wheel, m.curve, dt, method="rosenbrock"
+    )
+    return STATE.pack(wheel=y[:4], tc_torque=new_i)
+
+
+def heading_slip(
+    lam: float, tau: float, steady: Steady, wp: WheelParams, curve: Burckhardt
+) -> float | None:
     """Root of T(lambda) = tau that the slip flow lambda' ∝ (tau - T(lambda)) moves to from lam.
 
     Up to the next root above lam when tau > T(lam), down to the next root below otherwise;
     None if there is none (no steady state: the slip runs to 1) or for braking (lam < 0).
+    ``steady`` holds the roots for tau.
     """
     if lam < 0.0 or tau <= 0.0:
         return None
-    roots = _roots(wp, curve, round(tau, 9))
     if float(steady_torque(min(lam, 1.0 - 1e-12), wp, curve)) <= tau:
-        up = [r for r in roots if r >= lam - 1e-9]
+        up = [r for r in steady.roots if r >= lam - 1e-9]
         return up[0] if up else None
-    down = [r for r in roots if r <= lam + 1e-9]
+    down = [r for r in steady.roots if r <= lam + 1e-9]
     return down[-1] if down else 0.0
 
 
-def _steady_info(state: np.ndarray, p: Params, wp: WheelParams, curve, tau_cmd: float):
-    """(net forward torque, heading root, steady slip from rolling) or Nones when not covered."""
+def _steady_info(state: np.ndarray, p: Params, tau_cmd: float) -> tuple[float | None, ...]:
+    """(heading root, steady slip from rolling), or Nones where the readouts do not cover it."""
+    m: Model = p.model
     tau_net = tau_cmd - float(p.brake)
-    lam = wheel_slip(state[:4], wp)
-    covered = float(p.drag) == 0.0 and tau_net > 0.0 and lam >= 0.0 and state[1] >= 0.0
-    if not covered:
-        return tau_net, None, None
-    lam_ss, ok = _steady(wp, curve, round(tau_net, 9))
-    return tau_net, heading_slip(lam, tau_net, wp, curve), (lam_ss if ok else None)
+    lam = wheel_slip(STATE.view(state).wheel, m.wheel)
+    if not (p.drag == 0.0 and tau_net > 0.0 and lam >= 0.0 and STATE.view(state).v >= 0.0):
+        return None, None
+    steady = m.steady
+    if steady is None or steady.tau != round(tau_net, 9):  # traction control cut the torque
+        steady = Steady.of(m.wheel, m.curve, tau_net)
+    return heading_slip(lam, tau_net, steady, m.wheel, m.curve), steady.from_rolling
 
 
-def _status(state, p, wp, curve, lam, tau_cmd, heading) -> str:
-    v_, thd = float(state[1]), float(state[3])
-    lam_star = curve.peak()[0]
+def _status(state: np.ndarray, p: Params, lam: float, tau_cmd: float, heading: float | None) -> str:
+    m: Model = p.model
+    curve = m.curve
+    v_, thd = STATE.view(state).v, STATE.view(state).theta_dot
     if abs(v_) < 1e-6 and abs(thd) < 1e-6:
         return "at rest"
     if thd == 0.0 and v_ > 0.0:
@@ -303,10 +319,10 @@ def _status(state, p, wp, curve, lam, tau_cmd, heading) -> str:
         if curve.stable(lam):
             return "braking, stable region"
         return "braking past the peak: the wheel is locking up"
-    if curve.stable(lam) or lam <= lam_star:
+    if curve.stable(lam) or lam <= curve.peak()[0]:
         if p.traction and tau_cmd < float(p.torque) - 1e-6:
             return "traction control: holding λ just left of the peak"
-        if not curve.has_peak and lam > 2.0 * _target(curve):
+        if not curve.has_peak and lam > 2.0 * m.target:
             return "spinning: μ is saturated (no peak), more torque only spins the wheel"
         return "rolling, stable region"
     if heading is None:
@@ -314,7 +330,7 @@ def _status(state, p, wp, curve, lam, tau_cmd, heading) -> str:
     if heading > lam + SETTLED:
         return "past the peak: unstable, spinning up"
     if abs(heading - lam) <= SETTLED:
-        if math.isfinite(_max_torque(wp, curve)):
+        if math.isfinite(m.max_torque):
             return "spinning: settled far past the peak (light wheel, runaway branch)"
         return "settled on the falling side (heavy wheel, k > k_c)"
     return "past the peak, slip falling back"
@@ -328,31 +344,32 @@ _NO_LIMIT = {
 
 def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
     state = np.asarray(state, dtype=float)
-    wp, curve = wheel_of(p), curve_of(p)
-    lam = wheel_slip(state[:4], wp)
+    m: Model = p.model
+    wp, curve = m.wheel, m.curve
+    s = STATE.view(state)
+    lam = wheel_slip(s.wheel, wp)
     mu = float(curve.mu(lam))
     lam_star, mu_star = curve.peak()
     n = wp.N
-    tau_cmd = _controller(state, p, wp, curve, DT)[0]
-    _, heading, lam_ss = _steady_info(state, p, wp, curve, tau_cmd)
-    tmax = _max_torque(wp, curve)
+    tau_cmd = _controller(state, p, DT)[0]
+    heading, lam_ss = _steady_info(state, p, tau_cmd)
     return {
-        "status": _status(state, p, wp, curve, lam, tau_cmd, heading),
+        "status": _status(state, p, lam, tau_cmd, heading),
         "lam": lam,
         "mu": mu,
         "force": mu * n,
         "traction_ratio": mu / mu_star,
-        "omega_star": float(state[1]) / wp.radius,
-        "theta_dot": float(state[3]),
-        "v": float(state[1]),
+        "omega_star": s.v / wp.radius,
+        "theta_dot": s.theta_dot,
+        "v": s.v,
         "wheel_torque": tau_cmd,
         "lam_heading": heading,
         "lam_steady": lam_ss,
-        "max_torque": tmax if math.isfinite(tmax) else _NO_LIMIT[curve.has_peak],
+        "max_torque": m.max_torque if math.isfinite(m.max_torque) else _NO_LIMIT[curve.has_peak],
         "peak_torque": mu_star * n * wp.radius,
         "lam_star": lam_star,
         "mu_star": mu_star,
-        "lam_target": _target(curve),
+        "lam_target": m.target,
         "k": wp.k,
         "normal": n,
     }
@@ -375,22 +392,21 @@ UNSTABLE_RGB = (210, 50, 50)
 OP_RGB = (40, 90, 220)
 HEAD_RGB = (235, 140, 20)
 FORCE_RGB = (120, 60, 200)
+CURVE_PLOT = "Adhesion μ(λ): stable (green) and unstable (red)"
 
 
-def _circle_segments(cx: float, cz: float, r: float, n: int) -> np.ndarray:
-    a = np.linspace(0.0, 2 * math.pi, n + 1)
-    pts = np.column_stack([cx + r * np.cos(a), np.zeros(n + 1), cz + r * np.sin(a)])
-    return np.stack([pts[:-1], pts[1:]], axis=1)
-
-
-def _spoke_segments(cx: float, r: float, angle: float, n: int) -> np.ndarray:
-    """Spokes rotated by the roll angle (about +y: positive rolls forward, +x)."""
-    a = angle + np.arange(n) * (2 * math.pi / n)
-    seg = np.zeros((n, 2, 3))
+def _set_wheel(h: dict[str, Any], key: str, cx: float, r: float, angle: float) -> None:
+    """Rim and spokes of a wheel at x = cx; spokes rotated by the roll angle (about +y:
+    positive rolls forward, +x)."""
+    a = np.linspace(0.0, 2 * math.pi, N_RIM + 1)
+    pts = np.column_stack([cx + r * np.cos(a), np.zeros(N_RIM + 1), r + r * np.sin(a)])
+    h[f"{key}rim"].points = np.stack([pts[:-1], pts[1:]], axis=1).astype(np.float32)
+    spokes = angle + np.arange(N_SPOKES) * (2 * math.pi / N_SPOKES)
+    seg = np.zeros((N_SPOKES, 2, 3), dtype=np.float32)
     seg[:, 0, 0], seg[:, 0, 2] = cx, r
-    seg[:, 1, 0] = cx + 0.95 * r * np.sin(a)
-    seg[:, 1, 2] = r + 0.95 * r * np.cos(a)
-    return seg
+    seg[:, 1, 0] = cx + 0.95 * r * np.sin(spokes)
+    seg[:, 1, 2] = r + 0.95 * r * np.cos(spokes)
+    h[f"{key}spokes"].points = seg
 
 
 def build(view: Any, p: Params) -> dict[str, Any]:
@@ -421,7 +437,7 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["tread_label"] = v.add_label(sc, "/arrows/tread_label", "r θ̇", (0.0, 0.0, 0.3))
     h["slip_label"] = v.add_label(sc, "/robot/slip_label", "λ", (0.0, 0.0, 0.3))
     h["curve_plot"] = view.add_plot(
-        "Adhesion μ(λ): stable (green) and unstable (red)",
+        CURVE_PLOT,
         "slip λ",
         (
             ("stable: dμ/dλ > 0", STABLE_RGB),
@@ -444,126 +460,100 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     return h
 
 
-@functools.lru_cache(maxsize=64)
-def _curve_rows(curve) -> np.ndarray:
+def _split(curve: Burckhardt, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The stable and unstable series at x: mu where they apply, off-chart elsewhere."""
+    mu = np.asarray(curve.mu(x), dtype=float)
+    if not curve.has_peak:
+        return mu, np.full_like(mu, OFF_LO)
+    inside = np.abs(x) < curve.peak()[0]
+    return np.where(inside, mu, np.where(x > 0, OFF_HI, OFF_LO)), np.where(inside, OFF_LO, mu)
+
+
+def curve_rows(curve: Burckhardt) -> np.ndarray:
     """Rows (x, stable, unstable) of the mu(lambda) plot without markers, sorted by x.
 
     NaN-free split: outside its region a series sits off-chart (the plot's y range is fixed),
     so at ±lambda* it leaves and enters the chart along vertical lines through the peaks.
     """
-    lam_star, mu_star = curve.peak()
     x = np.linspace(-1.0, 1.0, N_GRID)
-    mu = np.asarray(curve.mu(x), dtype=float)
-    if not curve.has_peak:
-        return np.column_stack([x, mu, np.full_like(x, OFF_LO)])
-    inside = np.abs(x) < lam_star
-    stable = np.where(inside, mu, np.where(x > 0, OFF_HI, OFF_LO))
-    unstable = np.where(inside, OFF_LO, mu)
-    extra = np.array(
-        [
-            [-lam_star, OFF_LO, -mu_star],
-            [-lam_star, -mu_star, OFF_LO],
-            [lam_star, mu_star, OFF_LO],
-            [lam_star, OFF_HI, mu_star],
-        ]
-    )
-    rows = np.vstack([np.column_stack([x, stable, unstable]), extra])
-    order = np.argsort(rows[:, 0], kind="stable")
-    return rows[order]
+    rows = np.column_stack([x, *_split(curve, x)])
+    if curve.has_peak:
+        ls, ms = curve.peak()
+        extra = [[-ls, OFF_LO, -ms], [-ls, -ms, OFF_LO], [ls, ms, OFF_LO], [ls, OFF_HI, ms]]
+        rows = np.vstack([rows, extra])
+    return rows[np.argsort(rows[:, 0], kind="stable")]
 
 
-def curve_plot_data(curve, lam: float, heading: float | None) -> tuple[np.ndarray, ...]:
+def curve_plot_data(m: Model, lam: float, heading: float | None) -> tuple[np.ndarray, ...]:
     """(x, stable, unstable, operating point, heading) arrays for the mu(lambda) plot.
 
     Markers are vertical needles: the operating point rises from below the chart to (lam, mu),
-    the heading point drops from above the chart to (heading, mu(heading)).
+    the heading point drops from above the chart to (heading, mu(heading)): three rows at its
+    x, the curve series at their values there and the needle off-on-off.
     """
-    base = _curve_rows(curve)
-
-    lam_star = curve.peak()[0]
-
-    def needle(x0: float, off: float, show: bool = True) -> np.ndarray:
-        """Three rows at x0: the curve series at their value there, the marker off-on-off."""
-        mu0 = float(curve.mu(x0))
-        if not curve.has_peak:
-            s, u = mu0, OFF_LO
-        elif abs(x0) < lam_star:
-            s, u = mu0, OFF_LO
-        else:
-            s, u = (OFF_HI if x0 > 0 else OFF_LO), mu0
-        return np.array([[x0, s, u, off], [x0, s, u, mu0 if show else off], [x0, s, u, off]])
-
-    op = needle(float(np.clip(lam, -1.0, 1.0)), OFF_LO)
-    if heading is None:
-        hd = needle(0.0, OFF_HI, show=False)
-    else:
-        hd = needle(float(np.clip(heading, -1.0, 1.0)), OFF_HI)
+    base = m.plot_rows
+    x_op = float(np.clip(lam, -1.0, 1.0))
+    x_hd = 0.0 if heading is None else float(np.clip(heading, -1.0, 1.0))
     n = len(base)
     rows = np.zeros((n + 6, 6))
     rows[:n, :3] = base
-    rows[:n, 3] = OFF_LO
-    rows[:n, 4] = OFF_HI
-    rows[n : n + 3, :4] = op
-    rows[n : n + 3, 4] = OFF_HI
-    rows[n + 3 :, :3] = hd[:, :3]
-    rows[n + 3 :, 3] = OFF_LO
-    rows[n + 3 :, 4] = hd[:, 3]
+    rows[:, 3], rows[:, 4] = OFF_LO, OFF_HI
+    rows[n : n + 3, 0], rows[n + 3 :, 0] = x_op, x_hd
+    stable, unstable = _split(m.curve, rows[n:, 0])
+    rows[n:, 1], rows[n:, 2] = stable, unstable
+    rows[n + 1, 3] = float(m.curve.mu(x_op))
+    if heading is not None:
+        rows[n + 4, 4] = float(m.curve.mu(x_hd))
     rows[:, 5] = np.arange(n + 6)
     rows = rows[np.lexsort((rows[:, 5], rows[:, 0]))]
     return tuple(np.ascontiguousarray(rows[:, j]) for j in range(5))
 
 
+def _recent(history: Any, lam: float, mu_ratio: float) -> tuple[np.ndarray, ...]:
+    """(t, lambda, F_t / (mu* N)) over the last HISTORY_SECONDS, at most 600 points (two at
+    least)."""
+    if history is None or len(history) < 2:
+        return np.array([0.0, DT]), np.full(2, lam), np.full(2, mu_ratio)
+    t = history.t
+    keep = np.nonzero(t >= t[-1] - HISTORY_SECONDS)[0]
+    if len(keep) > 600:
+        keep = keep[np.linspace(0, len(keep) - 1, 600).astype(int)]
+    t, lam_h, ratio = t[keep], history.readout("lam")[keep], history.readout("traction_ratio")[keep]
+    if len(t) < 2:
+        t, lam_h, ratio = np.r_[t, t + DT], np.r_[lam_h, lam_h], np.r_[ratio, ratio]
+    return t, lam_h, ratio
+
+
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
-    wp, curve = wheel_of(p), curve_of(p)
-    r = wp.radius
-    x, vel, theta, thd = (float(s) for s in state[:4])
+    m: Model = p.model
+    r, curve = m.wheel.radius, m.curve
+    s = STATE.view(np.asarray(state, dtype=float))
     v.set_pose(h["robot"], 0.0, 0.0, 0.0)
-    h["rim"].points = _circle_segments(0.0, r, r, N_RIM).astype(np.float32)
-    h["spokes"].points = _spoke_segments(0.0, r, theta, N_SPOKES).astype(np.float32)
     gx = -GHOST_OFFSET * r
-    h["ghost_rim"].points = _circle_segments(gx, r, r, N_RIM).astype(np.float32)
-    h["ghost_spokes"].points = _spoke_segments(gx, r, x / r, N_SPOKES).astype(np.float32)
+    _set_wheel(h, "", 0.0, r, s.theta)
+    _set_wheel(h, "ghost_", gx, r, s.x / r)
     h["ghost_label"].position = (gx, 0.0, -0.05)
     h["wheel_label"].position = (0.0, 0.0, -0.05)
 
     # ground: the view follows the wheel, the grid streams backwards at v (period = section)
-    h["grid"].position = (-(x % GRID_SECTION), 0.0, -0.001)
+    h["grid"].position = (-(s.x % GRID_SECTION), 0.0, -0.001)
 
     # speed arrows: the longer one at a fixed length, so their ratio is 1 - |lambda|
-    tread = r * thd
-    big = max(abs(vel), abs(tread), 1e-9)
-    z1, z2 = 2 * r + 0.08, 2 * r + 0.15
+    tread = r * s.theta_dot
+    big = max(abs(s.v), abs(tread), 1e-9)
     x0 = gx - r
-    lv, lt = ARROW_LEN * vel / big, ARROW_LEN * tread / big
-    v.set_arrows(h["v_arrow"], np.array([[x0, 0.0]]), np.array([[lv, 0.0]]), z=z1)
-    v.set_arrows(h["tread_arrow"], np.array([[x0, 0.0]]), np.array([[lt, 0.0]]), z=z2)
-    h["v_label"].position = (x0 + lv + 0.05, 0.0, z1)
-    h["tread_label"].position = (x0 + lt + 0.05, 0.0, z2)
+    for key, speed, z in (("v", s.v, 2 * r + 0.08), ("tread", tread, 2 * r + 0.15)):
+        length = ARROW_LEN * speed / big
+        v.set_arrows(h[f"{key}_arrow"], np.array([[x0, 0.0]]), np.array([[length, 0.0]]), z=z)
+        h[f"{key}_label"].position = (x0 + length + 0.05, 0.0, z)
 
-    lam = wheel_slip(np.asarray(state[:4], dtype=float), wp)
-    tau_cmd = _controller(np.asarray(state, dtype=float), p, wp, curve, DT)[0]
-    _, heading, _ = _steady_info(np.asarray(state, dtype=float), p, wp, curve, tau_cmd)
+    lam = wheel_slip(s.wheel, m.wheel)
+    heading, _ = _steady_info(np.asarray(state, dtype=float), p, wheel_torque(state, p))
     h["slip_label"].text = f"λ = {lam:+.3f}"
     h["slip_label"].position = (0.0, 0.0, 2 * r + 0.24)
-    h["curve_plot"].data = curve_plot_data(curve, lam, heading)
-
-    if history is not None and len(history) >= 2:
-        t = history.t
-        keep = t >= t[-1] - HISTORY_SECONDS
-        t = t[keep].copy()
-        lam_h = history.readout("lam")[keep].copy()
-        ratio = history.readout("traction_ratio")[keep].copy()
-        if len(t) > 600:
-            idx = np.linspace(0, len(t) - 1, 600).astype(int)
-            t, lam_h, ratio = t[idx], lam_h[idx], ratio[idx]
-    else:
-        t = np.array([0.0, DT])
-        lam_h = np.full(2, lam)
-        ratio = np.full(2, float(curve.mu(lam)) / curve.mu_peak)
-    if len(t) < 2:
-        t, lam_h, ratio = np.r_[t, t + DT], np.r_[lam_h, lam_h], np.r_[ratio, ratio]
-    star = np.full(len(t), curve.peak()[0])
-    h["time_plot"].data = (t, lam_h, ratio, star)
+    h["curve_plot"].data = curve_plot_data(m, lam, heading)
+    t, lam_h, ratio = _recent(history, lam, float(curve.mu(lam)) / curve.mu_peak)
+    h["time_plot"].data = (t, lam_h, ratio, np.full(len(t), curve.peak()[0]))
 
 
 # --------------------------------------------------------------------------- checks
@@ -579,18 +569,16 @@ _BELOW_TORQUE = round(0.95 * _LIGHT_TMAX, 1)
 _HEAVY_J = 0.1  # k = 0.8 > k_c = 0.32
 
 
-def _lam(traj: Trajectory) -> np.ndarray:
-    return traj.readouts["lam"]
+def _of(traj: Trajectory) -> tuple[Params, WheelParams, Burckhardt, np.ndarray, float]:
+    """What every check starts from: (params, wheel, curve, slip over time, lambda*)."""
+    m: Model = traj.params.model
+    return traj.params, m.wheel, m.curve, traj.readouts["lam"], m.curve.peak()[0]
 
 
-def _check_runaway(traj: Trajectory) -> CheckResult:
-    p = traj.params
-    wp, curve = wheel_of(p), curve_of(p)
-    lam = _lam(traj)
-    lam_star = curve.peak()[0]
+def _check_runaway(traj: Trajectory, rerun: Rerun) -> CheckResult:
+    p, wp, curve, lam, lam_star = _of(traj)
     far, _ = steady_state_slip(p.torque, wp, curve)
-    below = run_lesson_fn(p.replace(torque=_BELOW_TORQUE), traj.t[-1])
-    lam_below = _lam(below)
+    lam_below = rerun(p.replace(torque=_BELOW_TORQUE), traj.t[-1]).readouts["lam"]
     lam_low, _ = steady_state_slip(_BELOW_TORQUE, wp, curve)
     crossed = bool(np.any(lam > lam_star))
     t_cross = float(traj.t[np.argmax(lam > lam_star)]) if crossed else math.inf
@@ -618,11 +606,9 @@ def _check_runaway(traj: Trajectory) -> CheckResult:
     )
 
 
-def _check_heavy(traj: Trajectory) -> CheckResult:
-    p = traj.params
-    wp, curve = wheel_of(p), curve_of(p)
-    lam = _lam(traj)[1:]
-    lam_star = curve.peak()[0]
+def _check_heavy(traj: Trajectory, rerun: Rerun) -> CheckResult:
+    p, wp, curve, lam, lam_star = _of(traj)
+    lam = lam[1:]
     lam_ss, _ = steady_state_slip(p.torque, wp, curve)
     rising = bool(np.all(np.diff(lam) >= -1e-9))
     ok = (
@@ -641,37 +627,30 @@ def _check_heavy(traj: Trajectory) -> CheckResult:
     )
 
 
-def _check_traction(traj: Trajectory) -> CheckResult:
-    p = traj.params
-    curve = curve_of(p)
-    lam_star = curve.peak()[0]
-    lam = _lam(traj)
+def _check_traction(traj: Trajectory, rerun: Rerun) -> CheckResult:
+    p, _, _, lam, lam_star = _of(traj)
     ratio = traj.readouts["traction_ratio"]
     late = traj.t >= 0.5
-    off = run_lesson_fn(p.replace(traction=False), traj.t[-1])
-    ratio_off = off.readouts["traction_ratio"]
+    off = rerun(p.replace(traction=False), traj.t[-1])
+    ratio_off, lam_off = off.readouts["traction_ratio"], off.readouts["lam"]
     ok = (
         float(np.max(lam)) < lam_star
         and float(np.min(ratio[late])) > 0.97
         and float(ratio_off[-1]) < 0.8
-        and float(np.max(_lam(off))) > 0.9
+        and float(np.max(lam_off)) > 0.9
     )
     return CheckResult(
         ok,
         f"with control: max λ = {np.max(lam):.4f}, F_t ≥ {np.min(ratio[late]):.3f} μ* N after "
-        f"0.5 s; without: λ → {_lam(off)[-1]:.3f}, F_t → {ratio_off[-1]:.3f} μ* N",
+        f"0.5 s; without: λ → {lam_off[-1]:.3f}, F_t → {ratio_off[-1]:.3f} μ* N",
         f"max λ < λ* = {lam_star:.3f}, F_t > 0.97 μ* N; uncontrolled F_t < 0.8 μ* N",
     )
 
 
-def _check_brake(traj: Trajectory) -> CheckResult:
-    p = traj.params
-    wp, curve = wheel_of(p), curve_of(p)
-    lam = _lam(traj)
-    vel = traj.state("v")
-    thd = traj.state("theta_dot")
+def _check_brake(traj: Trajectory, rerun: Rerun) -> CheckResult:
+    _, wp, curve, lam, _ = _of(traj)
+    t, vel, thd = traj.t, traj.state("v"), traj.state("theta_dot")
     locked = (thd == 0.0) & (vel > 0.05)
-    t = traj.t
     decel_expected = float(curve.mu(1.0)) * wp.N / wp.mass  # M v' = -mu(1) N while skidding
     if np.count_nonzero(locked) < 10:
         return CheckResult(False, "the wheel never locked", "θ̇ = 0 while v > 0")
@@ -690,13 +669,6 @@ def _check_brake(traj: Trajectory) -> CheckResult:
         f"λ = −1, θ̇ ≥ 0, deceleration μ(1) g = {decel_expected:.3f} m/s² "
         f"(< μ* g = {curve.mu_peak * G:.2f}), stops",
     )
-
-
-def run_lesson_fn(p: Params, duration: float) -> Trajectory:
-    """A comparison run of this lesson (used inside checks)."""
-    from wmr_lab.lab.runner import run_lesson
-
-    return run_lesson(LESSON, dict(p), duration)
 
 
 CHECKS = (
@@ -740,56 +712,30 @@ CHECKS = (
 
 
 # --------------------------------------------------------------------------- actions
-def _peak_torque(p: Params) -> float:
-    wp, curve = wheel_of(p), curve_of(p)
-    return curve.mu_peak * wp.N * wp.radius
+def _three_peaks(p: Params) -> float:
+    """3 μ* N r (at most the torque sliders' maximum)."""
+    m: Model = p.model
+    return min(3.0 * m.curve.mu_peak * m.wheel.N * m.wheel.radius, TORQUE_MAX)
 
 
-def _floor_it(state: np.ndarray, p: Params):
-    return state.copy(), {"torque": min(3.0 * _peak_torque(p), TORQUE_MAX), "brake": 0.0}
+def _floor_it(state: np.ndarray, p: Params) -> tuple[np.ndarray, dict[str, float]]:
+    return state.copy(), {"torque": _three_peaks(p), "brake": 0.0}
 
 
-def _hard_brake(state: np.ndarray, p: Params):
-    return state.copy(), {"torque": 0.0, "brake": min(3.0 * _peak_torque(p), TORQUE_MAX)}
-
-
-def _to_ice(state: np.ndarray, p: Params):
-    return state.copy(), {"surface": "ice"}
-
-
-def _to_asphalt(state: np.ndarray, p: Params):
-    return state.copy(), {"surface": "dry_asphalt"}
+def _hard_brake(state: np.ndarray, p: Params) -> tuple[np.ndarray, dict[str, float]]:
+    return state.copy(), {"torque": 0.0, "brake": _three_peaks(p)}
 
 
 ACTIONS = (
     Action("floor_it", "Floor it (3× peak torque)", _floor_it, "τ = 3 μ* N r, brake off"),
     Action("hard_brake", "Hard brake", _hard_brake, "τ = 0, τ_b = 3 μ* N r"),
-    Action("to_ice", "Asphalt → ice", _to_ice, "The operating point jumps to the ice curve"),
-    Action("to_asphalt", "Back to dry asphalt", _to_asphalt),
-)
-
-
-LESSON = Lesson(
-    id="slip-curve",
-    title="The adhesion–slip curve: stable and unstable slip",
-    summary=(
-        "One driven wheel on a road surface (slides 17–19): the tractive force μ(λ) N rises with "
-        "the slip λ up to a peak and falls after it. Push the torque past what the wheel can "
-        "hold and a light wheel spins up over the peak while a heavy one settles on the falling "
-        "side; a hard brake locks it; traction control holds it just left of the peak."
+    Action.preset(
+        "to_ice", "Asphalt → ice", "The operating point jumps to the ice curve", surface="ice"
     ),
-    text=__doc__,
-    params=PARAMS,
-    state_names=STATE_NAMES,
-    initial=initial,
-    step=step,
-    readouts=readouts,
-    readout_specs=READOUTS,
-    dt=DT,
-    checks=CHECKS,
-    actions=ACTIONS,
-    build=build,
-    draw=draw,
-    order=60,
-    camera=((0.15, -1.3, 0.45), (0.15, 0.0, 0.12)),
+    Action.preset("to_asphalt", "Back to dry asphalt", surface="dry_asphalt"),
 )
+
+ORDER = 60
+CAMERA = ((0.15, -1.3, 0.45), (0.15, 0.0, 0.12))
+MAIN_PLOT = CURVE_PLOT
+FOLLOW = "/robot"

@@ -14,15 +14,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import omni as lesson
+from wmr_lab.lab import registry
 from wmr_lab.lab.lesson import Params
 from wmr_lab.lab.runner import LessonRun, run_lesson
 
-LESSON = lesson.LESSON
+LESSON = registry.get("omni")
 BETA = np.radians([0.0, 120.0, 240.0])
 
 
 def params(**kw: object) -> Params:
-    return Params({**LESSON.defaults(), **kw})
+    return LESSON.defaults().replace(**kw)
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> float:
@@ -142,7 +143,7 @@ def test_wheels_achieve_the_command_when_det_nonzero(L, alpha_deg, r, q) -> None
     assert out["mismatch_lin"] < 1e-9 and out["mismatch_rot"] < 1e-9
     assert np.allclose([out["u_move"], out["v_move"], out["w_move"]], q, atol=1e-9)
     # the contact-kinematics solution, fed back, reproduces each wheel's rate
-    k = lesson.kinematics(p)
+    k = p.model
     twist, sig, residual = lesson.contact_twist(k.geometry, k.theta_dot)
     assert twist is not None and residual < 1e-9
     assert np.allclose(sig, k.sigma, atol=1e-9)
@@ -199,7 +200,7 @@ def test_actions_set_commands_and_are_pure() -> None:
         "stop": (0.0, 0.0, 0.0),
     }
     for name, (u, vv, w) in expect.items():
-        new, upd = LESSON.action(name).apply(state, p)
+        new, upd = LESSON.action(name).apply(state, p)  # a preset: the (read-only) state as is
         assert np.array_equal(new, state) and new is not state
         assert (upd["u"], upd["v"], upd["w"]) == (u, vv, w)
     new, upd = LESSON.action("reset_pose").apply(state, p)

@@ -14,10 +14,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import slip_curve as sc
+from wmr_lab.lab import registry
 from wmr_lab.lab.runner import LessonRun, run_lesson
 from wmr_lab.physics.slip import BURCKHARDT_TABLE
 
-LESSON = sc.LESSON
+LESSON = registry.get("slip-curve")
 G = 9.81
 
 
@@ -85,8 +86,8 @@ def test_hysteresis_spinning_wheel_stays_spinning() -> None:
     far branch (heading stays near 1), while from rolling the same torque settles left of λ*."""
     kw = {"inertia": 0.01, "mass": 15.0, "surface": "dry_asphalt"}
     p = params(**kw)
-    tmax = sc.max_steady_torque(sc.wheel_of(p), sc.curve_of(p))
-    lam_star = sc.curve_of(p).peak()[0]
+    tmax = sc.max_steady_torque(p.model.wheel, p.model.curve)
+    lam_star = p.model.curve.peak()[0]
     run = LessonRun(LESSON, {**kw, "torque": round(1.5 * tmax, 1)})
     run.advance(1.0)
     assert run.readouts()["lam"] > 0.9
@@ -112,7 +113,7 @@ def test_locked_wheel_skids_at_mu_one_g_on_wet_asphalt() -> None:
 def test_traction_control_on_snow_holds_below_the_peak() -> None:
     kw = {"surface": "snow", "torque": 20.0, "traction": True, "mass": 20.0, "radius": 0.15}
     traj = run_lesson(LESSON, kw, 2.0)
-    lam_star = sc.curve_of(params(**kw)).peak()[0]  # 0.06
+    lam_star = params(**kw).model.curve.peak()[0]  # 0.06
     lam = traj.readouts["lam"]
     assert np.max(lam) < lam_star
     late = traj.t > 0.5
@@ -153,9 +154,9 @@ def test_surface_switch_keeps_the_state_and_moves_the_operating_point() -> None:
 
 
 def test_curve_plot_data_split_and_markers() -> None:
-    curve = sc.curve_of(params(surface="cobblestone_dry"))
-    lam_star, mu_star = curve.peak()
-    x, stable, unstable, op, head = sc.curve_plot_data(curve, 0.25, 0.55)
+    model = params(surface="cobblestone_dry").model
+    lam_star, mu_star = model.curve.peak()
+    x, stable, unstable, op, head = sc.curve_plot_data(model, 0.25, 0.55)
     assert len({len(a) for a in (x, stable, unstable, op, head)}) == 1
     assert np.all(np.diff(x) >= 0.0)
     assert all(np.all(np.isfinite(a)) for a in (x, stable, unstable, op, head))

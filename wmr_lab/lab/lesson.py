@@ -469,7 +469,7 @@ class Action:
     @classmethod
     def preset(cls, name: str, label: str, hint: str = "", **values: ParamValue) -> Action:
         """A button that sets parameters and leaves the state alone."""
-        return cls(name, label, lambda state, p: (state, values), hint)
+        return cls(name, label, lambda state, p: (state.copy(), values), hint)
 
 
 @dataclass(frozen=True)
