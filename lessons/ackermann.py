@@ -1,6 +1,11 @@
-"""# Ackermann steering (slide 14)
+"""# Ackermann steering
 
-A four-wheel car has two steered front wheels. For all four wheels to roll without side slip,
+A four-wheel car (slide 14): the inner front wheel must steer more than the outer one so that
+all four axle lines meet in one centre of rotation, cot φ_o − cot φ_i = d/l (the slide prints
+the sign reversed). Blend from parallel steering to true Ackermann and watch the axle lines
+miss and the tyres scrub.
+
+The car's two front wheels are steered. For all four wheels to roll without side slip,
 all four axle lines must meet in **one** instantaneous centre of rotation C. The rear wheels are
 not steered, so C lies on the rear axle line; call R the signed distance from the rear-axle
 midpoint to C (positive: C on the left). The steering angle φ of a *virtual centre wheel*
@@ -60,7 +65,7 @@ basics and advanced concepts*, NPTEL 2020, slide 14 (and slide 12 for the bicycl
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -69,14 +74,14 @@ from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
-    Lesson,
     Params,
     Readout,
+    Rerun,
+    StateLayout,
     Trajectory,
     degrees_readout,
     number,
 )
-from wmr_lab.lab.runner import run_lesson
 from wmr_lab.physics import kinematics as kin
 
 WHEEL_RADIUS = 0.2  # m
@@ -86,6 +91,7 @@ ARROW_SCALE = 0.8  # m of arrow per m/s
 SLIP_SCALE = 5.0  # the sideways slip arrows are magnified
 FAR = 60.0  # m: lines are not drawn farther than this
 PLOT_N = 40  # plot samples per side (steer = 0 is left out: 0/0 there)
+STRAIGHT = 1e-9  # rad: smaller steering angles are shown as straight driving
 
 PARAMS = (
     number("wheelbase", "Wheelbase l", "m", 0.5, 3.0, 0.05, 1.2, "Rear axle to front axle"),
@@ -114,8 +120,8 @@ PARAMS = (
     number("speed", "Speed v", "m/s", -2.0, 2.0, 0.05, 1.0, "Speed of the rear-axle midpoint"),
 )
 
-STATE_NAMES = ("x", "y", "psi", "roll_fl", "roll_fr", "roll_rl", "roll_rr")
 WHEELS = ("fl", "fr", "rl", "rr")
+STATE = StateLayout("x", "y", "psi", ("rolls", tuple(f"roll_{k}" for k in WHEELS)))
 
 READOUTS = (
     Readout("status", "Status"),
@@ -140,126 +146,119 @@ READOUTS = (
 
 
 # --------------------------------------------------------------------------- physics
-def _angles(p: Params) -> tuple[float, float]:
-    """(left, right) front-wheel angles for the blend [rad]."""
-    return kin.steering_blend(p.wheelbase, p.track, p.steer, p.ackermann)
+class Model(NamedTuple):
+    """What the parameters fix: the blended front-wheel angles, the best common ICR
+    (``kin.axle_mismatch``), the yaw rate, where the front axle lines meet, and per wheel (rows
+    in ``WHEELS`` order, body frame: rear-axle midpoint origin, x forward, y left) its contact
+    point, angle and contact velocity when the car turns about the best common C."""
+
+    left: float
+    right: float
+    mismatch: kin.AxleMismatch
+    yaw_rate: float
+    meet: tuple[float, float] | None  # None when the front lines are parallel
+    xy: np.ndarray  # (4, 2) contact points [m]
+    steer: np.ndarray  # (4,) wheel angles relative to the body [rad]
+    vel: np.ndarray  # (4, 2) contact velocities [m/s]
+    along: np.ndarray  # (4,) their components along each wheel's heading (rolling) [m/s]
+    side: np.ndarray  # (4,) and sideways (scrub) [m/s]
 
 
-def _geometry(p: Params) -> tuple[float, float, kin.AxleMismatch]:
-    left, right = _angles(p)
-    return left, right, kin.axle_mismatch(p.wheelbase, p.track, left, right)
-
-
-def _body_wheels(p: Params, left: float, right: float) -> dict[str, tuple[float, float, float]]:
-    """Body-frame (x, y, steer) of each wheel (rear-axle midpoint origin)."""
+def prepare(p: Params) -> Model:
+    left, right = kin.steering_blend(p.wheelbase, p.track, p.steer, p.ackermann)
+    m = kin.axle_mismatch(p.wheelbase, p.track, left, right)
+    om = p.speed * math.tan(m.equivalent_steer) / p.wheelbase
     h, l = 0.5 * p.track, p.wheelbase
-    return {"fl": (l, h, left), "fr": (l, -h, right), "rl": (0.0, h, 0.0), "rr": (0.0, -h, 0.0)}
+    xy = np.array([[l, h], [l, -h], [0.0, h], [0.0, -h]])
+    steer = np.array([left, right, 0.0, 0.0])
+    vel = np.column_stack([p.speed - om * xy[:, 1], om * xy[:, 0]])  # rigid body: v_O + Ω × r
+    c, s = np.cos(steer), np.sin(steer)
+    along, side = vel[:, 0] * c + vel[:, 1] * s, vel[:, 0] * -s + vel[:, 1] * c
+    for arr in (xy, steer, vel, along, side):
+        arr.flags.writeable = False
+    return Model(left, right, m, om, _front_meet(l, h, left, right), xy, steer, vel, along, side)
 
 
-def _yaw_rate(p: Params, m: kin.AxleMismatch) -> float:
-    return p.speed * math.tan(m.equivalent_steer) / p.wheelbase
-
-
-def _wheel_velocities(p: Params, m: kin.AxleMismatch, left: float, right: float):
-    """Body-frame contact velocities of the wheels turning about the best common C, and their
-    (along heading, sideways) components."""
-    om = _yaw_rate(p, m)
-    out = {}
-    for k, (bx, by, a) in _body_wheels(p, left, right).items():
-        vel = np.array([p.speed - om * by, om * bx])  # rigid body: v_O + Ω × r
-        head = np.array([math.cos(a), math.sin(a)])
-        side = np.array([-math.sin(a), math.cos(a)])
-        out[k] = (vel, float(vel @ head), float(vel @ side))
-    return out
-
-
-def initial(p: Params) -> np.ndarray:
-    return np.zeros(len(STATE_NAMES))
-
-
-def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
-    """The body turns about the best common ICR (exact arc, ``car_step``); each wheel's roll
-    angle integrates its contact speed along its heading divided by r."""
-    left, right, m = _geometry(p)
-    x, y, psi = kin.car_step(
-        (float(state[0]), float(state[1]), float(state[2])),
-        p.speed,
-        m.equivalent_steer,
-        p.wheelbase,
-        dt,
-    )
-    vel = _wheel_velocities(p, m, left, right)
-    rolls = [state[3 + i] + vel[k][1] / WHEEL_RADIUS * dt for i, k in enumerate(WHEELS)]
-    return np.array([x, y, psi, *rolls], dtype=float)
-
-
-STRAIGHT = 1e-9  # rad: smaller steering angles are shown as straight driving
-
-
-def _cot(a: float) -> float:
-    return math.cos(a) / math.sin(a)
-
-
-def _front_meet(p: Params, left: float, right: float) -> tuple[float, float] | None:
+def _front_meet(l: float, h: float, left: float, right: float) -> tuple[float, float] | None:
     """Body-frame point where the two front axle lines cross (None when parallel)."""
-    h, l = 0.5 * p.track, p.wheelbase
     nl = np.array([-math.sin(left), math.cos(left)])
     nr = np.array([-math.sin(right), math.cos(right)])
     a = np.column_stack([nl, -nr])
-    det = float(np.linalg.det(a))
-    if abs(det) < 1e-12:
+    if abs(float(np.linalg.det(a))) < 1e-12:
         return None
     t = np.linalg.solve(a, np.array([0.0, -2.0 * h]))
     pt = np.array([l, h]) + t[0] * nl
     return float(pt[0]), float(pt[1])
 
 
+def initial(p: Params) -> np.ndarray:
+    return np.zeros(len(STATE))
+
+
+def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
+    """The body turns about the best common ICR (exact arc, ``car_step``); each wheel's roll
+    angle integrates its contact speed along its heading divided by r."""
+    m: Model = p.model
+    s = STATE.view(state)
+    pose = kin.car_step((s.x, s.y, s.psi), p.speed, m.mismatch.equivalent_steer, p.wheelbase, dt)
+    return STATE.pack(
+        x=pose[0], y=pose[1], psi=pose[2], rolls=s.rolls + m.along / WHEEL_RADIUS * dt
+    )
+
+
+def _cot(a: float) -> float:
+    return math.cos(a) / math.sin(a)
+
+
+def _toe_out(p: Params) -> float:
+    """|φ_i| − |φ_o| of the blended angles, without subtracting two nearly equal angles (that
+    loses all digits at tiny φ). The blend is linear, so it is the blend times the Ackermann
+    value, and tan φ_i,o = l / (R ∓ d/2) with R = l cot φ give
+    tan(φ_i − φ_o) = d l sin²φ / (l² − (d/2)² sin²φ)."""
+    s2 = math.sin(p.steer) ** 2
+    full = math.atan2(p.track * p.wheelbase * s2, p.wheelbase**2 - (0.5 * p.track) ** 2 * s2)
+    return p.ackermann / 100.0 * full
+
+
 def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
-    left, right, m = _geometry(p)
+    m: Model = p.model
+    mm = m.mismatch
     # below STRAIGHT (1e-9 rad, 6e-8 °: far under the slider's resolution) the angles of the two
     # front wheels differ by less than float rounding, so the lesson calls it straight driving
     turning = abs(p.steer) >= STRAIGHT
-    if p.steer >= 0.0:
-        inner, outer = abs(left), abs(right)
-    else:
-        inner, outer = abs(right), abs(left)
+    inner, outer = (abs(m.left), abs(m.right)) if p.steer >= 0.0 else (abs(m.right), abs(m.left))
     cot_diff = (
-        math.sin(inner - outer) / math.sin(outer) / math.sin(inner)  # = cot φ_o − cot φ_i, stable
+        math.sin(_toe_out(p)) / math.sin(outer) / math.sin(inner)  # = cot φ_o − cot φ_i
         if turning and inner > 0.0 and outer > 0.0
         else None
     )
     d_over_l = p.track / p.wheelbase
-    meet = _front_meet(p, left, right)
-    vel = _wheel_velocities(p, m, left, right)
-    gap = m.rear_axle_gap if turning else None
+    gap = mm.rear_axle_gap if turning else None
     if not turning:
         status = "straight: no ICR, every wheel rolls"
     elif gap is not None and gap < 1e-9:
         status = "one ICR: all four axle lines meet, no scrub"
-    elif meet is None:
+    elif m.meet is None:
         status = "no single ICR: the front axle lines are parallel, the tyres scrub"
     else:
         status = "no single ICR: the front axle lines miss the rear one, the tyres scrub"
-    slips = m.slip_angles
+    slips = dict(zip(("rl", "rr", "fl", "fr"), mm.slip_angles, strict=True))
     return {
         "status": status,
-        "phi_left": left,
-        "phi_right": right,
+        "phi_left": m.left,
+        "phi_right": m.right,
         "phi_inner": inner,
         "phi_outer": outer,
         "cot_diff": cot_diff,
         "d_over_l": d_over_l,
         "relation_error": None if cot_diff is None else cot_diff - d_over_l,
         "rear_axle_gap": gap,
-        "front_meet_x": None if meet is None else meet[0],
-        "equiv_steer": m.equivalent_steer,
-        "radius": m.radius,
-        "yaw_rate": _yaw_rate(p, m),
-        "slip_rl": slips[0],
-        "slip_rr": slips[1],
-        "slip_fl": slips[2],
-        "slip_fr": slips[3],
-        "scrub_speed": max(abs(vel[k][2]) for k in WHEELS),
+        "front_meet_x": None if m.meet is None else m.meet[0],
+        "equiv_steer": mm.equivalent_steer,
+        "radius": mm.radius,
+        "yaw_rate": m.yaw_rate,
+        **{f"slip_{k}": slips[k] for k in WHEELS},
+        "scrub_speed": float(np.max(np.abs(m.side))),
     }
 
 
@@ -285,18 +284,19 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["wheels"] = {
         k: v.add_wheel(sc, f"/robot/wheel_{k}", WHEEL_RADIUS, WHEEL_WIDTH) for k in WHEELS
     }
-    h["axles"] = v.add_segments(sc, "/ackermann/axle_lines", 3, thickness=2.5)
-    h["circle"] = v.add_polyline(sc, "/ackermann/circle", color=v.ICR, thickness=1.5, z=0.005)
-    h["marker"] = v.add_marker(sc, "/ackermann/C", radius=0.11)
-    h["label"] = v.add_label(sc, "/ackermann/C_label", "C", (0.0, 0.0, 0.4))
+    h["axles"] = v.add_segments(sc, "/robot/ackermann/axle_lines", 3, thickness=2.5)
+    h["circle"] = v.add_polyline(sc, "/robot/ackermann/circle", color=v.ICR, thickness=1.5, z=0.005)
+    h["marker"] = v.add_marker(sc, "/robot/ackermann/C", radius=0.11)
+    h["label"] = v.add_label(sc, "/robot/ackermann/C_label", "C", (0.0, 0.0, 0.4))
     h["cross"] = [
-        v.add_marker(sc, f"/ackermann/cross_{k}", color=v.SLIP, radius=0.07) for k in ("l", "r")
+        v.add_marker(sc, f"/robot/ackermann/cross_{k}", color=v.SLIP, radius=0.07)
+        for k in ("l", "r")
     ]
-    h["gap_label"] = v.add_label(sc, "/ackermann/gap_label", "gap", (0.0, 0.0, 0.5))
-    h["meet"] = v.add_marker(sc, "/ackermann/front_meet", color=v.GHOST, radius=0.08)
-    h["meet_label"] = v.add_label(sc, "/ackermann/front_meet_label", "front lines meet")
-    h["vel"] = v.add_arrows(sc, "/ackermann/velocities", 4, radius=0.025)
-    h["slip"] = v.add_arrows(sc, "/ackermann/slip", 4, color=v.SLIP, radius=0.025)
+    h["gap_label"] = v.add_label(sc, "/robot/ackermann/gap_label", "gap", (0.0, 0.0, 0.5))
+    h["meet"] = v.add_marker(sc, "/robot/ackermann/front_meet", color=v.GHOST, radius=0.08)
+    h["meet_label"] = v.add_label(sc, "/robot/ackermann/front_meet_label", "front lines meet")
+    h["vel"] = v.add_arrows(sc, "/robot/ackermann/velocities", 4, radius=0.025)
+    h["slip"] = v.add_arrows(sc, "/robot/ackermann/slip", 4, color=v.SLIP, radius=0.025)
     h["trail"] = v.add_trail(sc, "/ackermann/trail")
     h["plot"] = view.add_plot(
         "cot φ_o − cot φ_i against steering",
@@ -305,22 +305,33 @@ def build(view: Any, p: Params) -> dict[str, Any]:
         height=170,
     )
     h["plot_key"] = None
+    h["drawn_for"] = None  # the model the body-frame construction was drawn for
     return h
 
 
-def _world(psi: float, x: float, y: float, bx: float, by: float) -> np.ndarray:
-    c, s = math.cos(psi), math.sin(psi)
-    return np.array([x + c * bx - s * by, y + s * bx + c * by])
-
-
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
-    x, y, psi = float(state[0]), float(state[1]), float(state[2])
-    left, right, m = _geometry(p)
-    wheels = _body_wheels(p, left, right)
-    v.set_pose(h["robot"], x, y, psi)
-    for i, k in enumerate(WHEELS):
-        bx, by, a = wheels[k]
-        h["wheels"][k].set(bx, by, a, float(state[3 + i]))
+    """Per frame only the pose, the wheels' roll and the trail change: the construction is drawn
+    in the body frame (children of /robot), so it is redrawn only when a parameter changes."""
+    m: Model = p.model
+    s = STATE.view(state)
+    v.set_pose(h["robot"], s.x, s.y, s.psi)
+    for k, (bx, by), a, roll in zip(WHEELS, m.xy, m.steer, s.rolls, strict=True):
+        h["wheels"][k].set(float(bx), float(by), float(a), float(roll))
+    if h["drawn_for"] is not m:
+        h["drawn_for"] = m
+        _draw_construction(h, p, m)
+    if history is not None and len(history) >= 1:
+        h["trail"].update(history, history.states[:, :2])
+    key = (p.wheelbase, p.track, p.ackermann)
+    if h["plot_key"] != key:
+        h["plot_key"] = key
+        h["plot"].data = _plot_data(p)
+
+
+def _draw_construction(h: dict[str, Any], p: Params, md: Model) -> None:
+    """Chassis, axle lines, C and its circle, where the front lines cross the rear one or each
+    other, and the velocity and scrub arrows, in the body frame (rear-axle midpoint origin)."""
+    m = md.mismatch
     l, hh = p.wheelbase, 0.5 * p.track
     w = hh + 0.12
     corners = [(-0.25, -w), (l + 0.25, -w), (l + 0.25, w), (-0.25, w)]
@@ -328,94 +339,59 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     axles = [[(0.0, -hh), (0.0, hh)], [(l, -hh), (l, hh)]]
     v.set_segments(h["chassis"], np.array(rect + axles), z=WHEEL_RADIUS + 0.05)
 
-    def to_w(bx: float, by: float) -> np.ndarray:
-        return _world(psi, x, y, bx, by)
-
-    n0 = np.array([-math.sin(psi), math.cos(psi)])
-    mid = np.array([x, y])
     # where each front axle line crosses the rear axle line (body y), clamped
     crossings: list[float | None] = []
     front_segs = []
-    for k in ("fl", "fr"):
-        bx, by, a = wheels[k]
+    for p0, a in zip(md.xy[:2], md.steer[:2], strict=True):
         sa = math.sin(a)
-        nb = np.array([-math.sin(a), math.cos(a)])
-        if abs(sa) < 1e-9 or abs(l / sa) > FAR:
+        nb = np.array([-sa, math.cos(a)])
+        if abs(sa) < 1e-9:  # parallel to the rear axle line
             crossings.append(None)
-            t = 3.0 if abs(sa) < 1e-9 else math.copysign(FAR, l / sa)
+            lo, hi = -3.0, 3.0
         else:
             t = l / sa
-            crossings.append(by + t * math.cos(a))
-        lo, hi = min(t, 0.0) - 0.5, max(t, 0.0) + 0.5
-        if abs(sa) < 1e-9:
-            lo, hi = -3.0, 3.0
-        front_segs.append(
-            [to_w(bx + lo * nb[0], by + lo * nb[1]), to_w(bx + hi * nb[0], by + hi * nb[1])]
-        )
+            crossings.append(None if abs(t) > FAR else float(p0[1] + t * math.cos(a)))
+            t = max(-FAR, min(FAR, t))
+            lo, hi = min(t, 0.0) - 0.5, max(t, 0.0) + 0.5
+        front_segs.append([p0 + lo * nb, p0 + hi * nb])
     ts = [-hh, hh] + [c for c in crossings if c is not None]
-    icr = None
-    if m.radius is not None and abs(m.radius) < FAR:
-        icr = m.radius
+    icr = m.radius if m.radius is not None and abs(m.radius) < FAR else None
+    if icr is not None:
         ts.append(icr)
     t0, t1 = min(ts) - 0.5, max(ts) + 0.5
     if m.radius is None:
         t0, t1 = min(t0, -3.0), max(t1, 3.0)
-    rear_seg = [mid + t0 * n0, mid + t1 * n0]
-    v.set_segments(h["axles"], np.array([rear_seg, *front_segs]))
+    v.set_segments(h["axles"], np.array([[(0.0, t0), (0.0, t1)], *front_segs]))
 
     h["marker"].visible = h["label"].visible = h["circle"].visible = icr is not None
     if icr is not None:
-        c = mid + icr * n0
-        h["marker"].position = (float(c[0]), float(c[1]), 0.11)
-        h["label"].position = (float(c[0]), float(c[1]), 0.4)
-        v.set_polyline(
-            h["circle"], v.circle_points(float(c[0]), float(c[1]), abs(icr), 120), z=0.005
-        )
+        h["marker"].position = (0.0, icr, 0.11)
+        h["label"].position = (0.0, icr, 0.4)
+        v.set_polyline(h["circle"], v.circle_points(0.0, icr, abs(icr), 120), z=0.005)
 
     gap = m.rear_axle_gap
     show_cross = gap is not None and gap > 1e-6
     for mk, cy in zip(h["cross"], crossings, strict=True):
         mk.visible = show_cross and cy is not None
         if cy is not None:
-            q = mid + cy * n0
-            mk.position = (float(q[0]), float(q[1]), 0.07)
+            mk.position = (0.0, cy, 0.07)
     known = [cy for cy in crossings if cy is not None]
     h["gap_label"].visible = show_cross and len(known) == 2
     if show_cross and len(known) == 2 and gap is not None:
-        q = mid + 0.5 * (known[0] + known[1]) * n0
-        h["gap_label"].position = (float(q[0]), float(q[1]), 0.85)
+        h["gap_label"].position = (0.0, 0.5 * (known[0] + known[1]), 0.85)
         h["gap_label"].text = f"gap {gap:.2f} m"
 
-    meet = _front_meet(p, left, right)
+    meet = md.meet
     show_meet = meet is not None and abs(meet[0]) > 1e-6 and math.hypot(*meet) < FAR
     h["meet"].visible = h["meet_label"].visible = show_meet
     if show_meet and meet is not None:
-        q = to_w(*meet)
-        h["meet"].position = (float(q[0]), float(q[1]), 0.08)
-        h["meet_label"].position = (float(q[0]), float(q[1]), 0.45)
+        h["meet"].position = (*meet, 0.08)
+        h["meet_label"].position = (*meet, 0.45)
 
-    vel = _wheel_velocities(p, m, left, right)
-    c_, s_ = math.cos(psi), math.sin(psi)
-    rot = np.array([[c_, -s_], [s_, c_]])
-    starts, vv, ss = [], [], []
-    for k in WHEELS:
-        bx, by, a = wheels[k]
-        starts.append(to_w(bx, by))
-        vv.append(rot @ (ARROW_SCALE * vel[k][0]))
-        side = np.array([-math.sin(a), math.cos(a)])
-        ss.append(rot @ (SLIP_SCALE * vel[k][2] * side))
-    v.set_arrows(h["vel"], np.array(starts), np.array(vv), z=0.06)
-    v.set_arrows(h["slip"], np.array(starts), np.array(ss), z=0.08)
-    scrub = max(abs(vel[k][2]) for k in WHEELS) > 1e-6
-    h["slip"].visible = scrub
-
-    if history is not None and len(history) >= 1:
-        h["trail"].update(history, history.states[:, :2])
-
-    key = (p.wheelbase, p.track, p.ackermann)
-    if h["plot_key"] != key:
-        h["plot_key"] = key
-        h["plot"].data = _plot_data(p)
+    normals = np.column_stack([-np.sin(md.steer), np.cos(md.steer)])
+    v.set_arrows(h["vel"], md.xy, ARROW_SCALE * md.vel, z=0.06)
+    v.set_arrows(h["slip"], md.xy, SLIP_SCALE * md.side[:, None] * normals, z=0.08)
+    h["slip"].visible = bool(np.max(np.abs(md.side)) > 1e-6)
 
 
 # --------------------------------------------------------------------------- checks
@@ -423,16 +399,14 @@ def _last(traj: Trajectory, name: str) -> float:
     return float(traj.readouts[name][-1])
 
 
-def _check_meet(traj: Trajectory) -> CheckResult:
+def _check_meet(traj: Trajectory, rerun: Rerun) -> CheckResult:
     """From the wheel-angle readouts alone: the relation and where the axle lines meet."""
     p = traj.params
     fi, fo = _last(traj, "phi_inner"), _last(traj, "phi_outer")
-    rel = math.cos(fo) / math.sin(fo) - math.cos(fi) / math.sin(fi) - p.track / p.wheelbase
+    rel = _cot(fo) - _cot(fi) - p.track / p.wheelbase
     # intersect each front axle line with the rear axle line x = 0 (left turn: inner = left)
     h, l = 0.5 * p.track, p.wheelbase
-    y_in = h + l * math.cos(fi) / math.sin(fi)
-    y_out = -h + l * math.cos(fo) / math.sin(fo)
-    miss = abs(y_in - y_out)
+    miss = abs((h + l * _cot(fi)) - (-h + l * _cot(fo)))
     worst_slip = max(float(np.max(np.abs(traj.readouts[f"slip_{k}"]))) for k in WHEELS)
     ok = abs(rel) < 1e-9 and miss < 1e-9 and worst_slip < 1e-9
     return CheckResult(
@@ -444,9 +418,8 @@ def _check_meet(traj: Trajectory) -> CheckResult:
 
 def _path_slip(traj: Trajectory, k: str) -> np.ndarray:
     """Side-slip angle of wheel k measured from the integrated path (central differences)."""
-    p = traj.params
-    left, right = _angles(p)
-    bx, by, a = _body_wheels(p, left, right)[k]
+    m: Model = traj.params.model
+    (bx, by), a = m.xy[WHEELS.index(k)], m.steer[WHEELS.index(k)]
     x, y, psi = traj.state("x"), traj.state("y"), traj.state("psi")
     px = x + np.cos(psi) * bx - np.sin(psi) * by
     py = y + np.sin(psi) * bx + np.cos(psi) * by
@@ -458,7 +431,7 @@ def _path_slip(traj: Trajectory, k: str) -> np.ndarray:
     return np.arctan2(side, along)
 
 
-def _check_scrub(traj: Trajectory) -> CheckResult:
+def _check_scrub(traj: Trajectory, rerun: Rerun) -> CheckResult:
     p = traj.params
     meas = {k: float(np.median(_path_slip(traj, k))) for k in WHEELS}
     read = {k: _last(traj, f"slip_{k}") for k in WHEELS}
@@ -478,9 +451,9 @@ def _check_scrub(traj: Trajectory) -> CheckResult:
     )
 
 
-def _check_mirror(traj: Trajectory) -> CheckResult:
+def _check_mirror(traj: Trajectory, rerun: Rerun) -> CheckResult:
     p = traj.params
-    other = run_lesson(LESSON, {**p.as_dict(), "steer": -p.steer}, traj.t[-1])
+    other = rerun({**p, "steer": -p.steer}, traj.t[-1])
     dx = float(np.max(np.abs(other.state("x") - traj.state("x"))))
     dy = float(np.max(np.abs(other.state("y") + traj.state("y"))))
     dpsi = float(np.max(np.abs(other.state("psi") + traj.state("psi"))))
@@ -527,42 +500,15 @@ CHECKS = (
 
 
 # --------------------------------------------------------------------------- actions
-def _set(**updates: float):
-    def apply(state: np.ndarray, p: Params):
-        return state.copy(), dict(updates)
-
-    return apply
-
-
 ACTIONS = (
-    Action("parallel", "Parallel steering (0 %)", _set(ackermann=0.0), "Both wheels at φ"),
-    Action("ackermann", "True Ackermann (100 %)", _set(ackermann=100.0)),
-    Action("straight", "Straight (φ = 0)", _set(steer=0.0)),
-    Action("full_left", "Full left (φ = 40°)", _set(steer=MAX_STEER)),
+    Action.preset("parallel", "Parallel steering (0 %)", "Both wheels at φ", ackermann=0.0),
+    Action.preset("ackermann", "True Ackermann (100 %)", ackermann=100.0),
+    Action.preset("straight", "Straight (φ = 0)", steer=0.0),
+    Action.preset("full_left", "Full left (φ = 40°)", steer=MAX_STEER),
 )
 
-
-LESSON = Lesson(
-    id="ackermann",
-    title="Ackermann steering",
-    summary=(
-        "A four-wheel car (slide 14): the inner front wheel must steer more than the outer one "
-        "so that all four axle lines meet in one centre of rotation, cot φ_o − cot φ_i = d/l "
-        "(the slide prints the sign reversed). Blend from parallel steering to true Ackermann "
-        "and watch the axle lines miss and the tyres scrub."
-    ),
-    text=__doc__,
-    params=PARAMS,
-    state_names=STATE_NAMES,
-    initial=initial,
-    step=step,
-    readouts=readouts,
-    readout_specs=READOUTS,
-    dt=0.01,
-    checks=CHECKS,
-    actions=ACTIONS,
-    build=build,
-    draw=draw,
-    order=20,
-    camera=((2.3, -2.6, 4.3), (2.1, 1.8, 0.0)),
-)
+DT = 0.01
+ORDER = 20
+CAMERA = ((2.3, -2.6, 4.3), (2.1, 1.8, 0.0))
+MAIN_PLOT = "cot φ_o − cot φ_i against steering"
+FOLLOW = "/robot"

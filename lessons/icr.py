@@ -1,4 +1,9 @@
-"""# The instantaneous centre of rotation (slides 12–13)
+"""# Instantaneous centre of rotation
+
+Bicycle and tricycle (slides 12–13): every rolling wheel moves perpendicular to its axle line,
+so the axle lines meet at the instantaneous centre of rotation C and the robot turns about it
+with R = l cot φ. Detune one rear wheel of the tricycle and the wheels no longer agree on one
+C: a wheel has to slip.
 
 A wheel that rolls without slipping can only move along its own heading: its contact point has
 no velocity along the axle. So at every instant the contact point's velocity is perpendicular to
@@ -56,9 +61,8 @@ advanced concepts*, NPTEL 2020, slides 12–13.
 
 from __future__ import annotations
 
-import functools
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -67,9 +71,10 @@ from wmr_lab.lab.lesson import (
     Action,
     Check,
     CheckResult,
-    Lesson,
     Params,
     Readout,
+    Rerun,
+    StateLayout,
     Trajectory,
     choice,
     number,
@@ -82,6 +87,7 @@ RADII = (WHEEL_RADIUS, WHEEL_RADIUS, WHEEL_RADIUS)
 MAX_STEER = math.radians(60)
 ARROW_SCALE = 0.8  # m of arrow per m/s
 FAR = 60.0  # an ICR farther than this from the robot is drawn as "at infinity"
+WHEELS = ("front", "left", "right")
 
 PARAMS = (
     choice(
@@ -117,7 +123,7 @@ PARAMS = (
     ),
 )
 
-STATE_NAMES = ("x", "y", "psi", "roll_front", "roll_left", "roll_right")
+STATE = StateLayout("x", "y", "psi", ("roll", tuple(f"roll_{k}" for k in WHEELS)))
 
 READOUTS = (
     Readout("status", "Status"),
@@ -137,97 +143,82 @@ READOUTS = (
 
 
 # --------------------------------------------------------------------------- physics
-def _is_tricycle(p: Params) -> bool:
-    return p.vehicle == "tricycle"
+class Model(NamedTuple):
+    """What the parameters fix: the wheels' body-frame contact points (rear-axle midpoint
+    origin; the bicycle's one rear wheel is "left" and "right" at once), their single-ICR
+    speeds, the (front, left, right) wheel rates [rad/s] and the right wheel's slip."""
+
+    tricycle: bool
+    body: dict[str, tuple[float, float]]
+    speeds: kin.TricycleWheelSpeeds
+    rates: tuple[float, float, float]
+    slip: kin.TricycleSlip | None  # tricycle only
 
 
-def _track(p: Params) -> float:
-    return float(p.track) if _is_tricycle(p) else 0.0
-
-
-def _wheel_rates(p: Params) -> tuple[float, float, float, kin.TricycleSlip | None]:
-    """(front, left, right) wheel rates [rad/s] and the slip result (tricycle only)."""
-    return _rates(_is_tricycle(p), p.speed, p.steer, p.wheelbase, p.track, p.detune)
-
-
-@functools.lru_cache(maxsize=256)
-def _rates(
-    tri: bool, speed: float, steer: float, wheelbase: float, track: float, detune: float
-) -> tuple[float, float, float, kin.TricycleSlip | None]:
-    """The rates depend on the parameters only: computed once per parameter set, not per step."""
-    w = kin.tricycle_wheel_speeds(speed, steer, wheelbase, track if tri else 0.0, RADII)
-    if not tri:
-        return w.rate_front, w.rate_left, w.rate_left, None
-    s = kin.tricycle_slip(speed, steer, wheelbase, track, RADII, right_rate_detune=detune / 100.0)
-    return w.rate_front, w.rate_left, s.rate_commanded, s
+def prepare(p: Params) -> Model:
+    tri = p.vehicle == "tricycle"
+    track = float(p.track) if tri else 0.0
+    w = kin.tricycle_wheel_speeds(p.speed, p.steer, p.wheelbase, track, RADII)
+    s = None
+    if tri:
+        s = kin.tricycle_slip(p.speed, p.steer, p.wheelbase, track, RADII, p.detune / 100.0)
+    h = 0.5 * track
+    body = {"front": (p.wheelbase, 0.0), "left": (0.0, h), "right": (0.0, -h)}
+    rates = (w.rate_front, w.rate_left, w.rate_left if s is None else s.rate_commanded)
+    return Model(tri, body, w, rates, s)
 
 
 def initial(p: Params) -> np.ndarray:
-    return np.zeros(len(STATE_NAMES))
+    return np.zeros(len(STATE))
 
 
 def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
     """Body: slide-12 bicycle kinematics of the rear-axle midpoint (the tricycle's front and
     left wheels roll, so it moves the same way); wheel angles integrate the wheel rates."""
-    x, y, psi = float(state[0]), float(state[1]), float(state[2])
+    s = STATE.view(state)
     v_f = p.speed / math.cos(p.steer)  # slide 12's input is the front wheel's speed
-    x, y, psi, _ = kin.bicycle_step((x, y, psi, p.steer), v_f, 0.0, p.wheelbase, dt)
-    rf, rl, rr, _ = _wheel_rates(p)
-    return np.array(
-        [x, y, psi, state[3] + rf * dt, state[4] + rl * dt, state[5] + rr * dt], dtype=float
-    )
+    x, y, psi, _ = kin.bicycle_step((s.x, s.y, s.psi, p.steer), v_f, 0.0, p.wheelbase, dt)
+    return STATE.pack(x=x, y=y, psi=psi, roll=s.roll + np.multiply(p.model.rates, dt))
 
 
 def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
-    x, y, psi = float(state[0]), float(state[1]), float(state[2])
-    w = kin.tricycle_wheel_speeds(p.speed, p.steer, p.wheelbase, _track(p), RADII)
-    rf, rl, rr, s = _wheel_rates(p)
-    icr = kin.bicycle_icr(x, y, psi, p.steer, p.wheelbase)
-    radius = kin.bicycle_turning_radius(p.steer, p.wheelbase)
+    m: Model = p.model
+    st, s = STATE.view(state), m.slip
+    icr = kin.bicycle_icr(st.x, st.y, st.psi, p.steer, p.wheelbase)
     detuned = s is not None and abs(s.slip_speed) > 1e-12
     if icr is None:
-        status = "no ICR (straight line): the axle lines are parallel"
+        status = "no ICR (straight line)" + (
+            " and the right rear wheel slips" if detuned else ": the axle lines are parallel"
+        )
     elif detuned:
         status = "no single ICR: the right rear wheel slips"
     else:
         status = "one ICR: every wheel rolls"
-    if icr is None and detuned:
-        status = "no ICR (straight line) and the right rear wheel slips"
     return {
         "status": status,
         "icr_x": None if icr is None else icr[0],
         "icr_y": None if icr is None else icr[1],
-        "radius": radius,
-        "yaw_rate": w.yaw_rate,
-        "rate_front": rf,
-        "rate_left": rl,
-        "rate_right": rr if s is not None else None,
-        "rate_right_needed": s.rate_required if s is not None else None,
-        "slip_speed": s.slip_speed if s is not None else None,
-        "slip_ratio": s.slip_ratio if s is not None else None,
-        "rear_radius": s.rear_radius if s is not None else None,
-        "psi": psi,
+        "radius": kin.bicycle_turning_radius(p.steer, p.wheelbase),
+        "yaw_rate": m.speeds.yaw_rate,
+        "rate_front": m.rates[0],
+        "rate_left": m.rates[1],
+        "rate_right": None if s is None else m.rates[2],
+        "rate_right_needed": None if s is None else s.rate_required,
+        "slip_speed": None if s is None else s.slip_speed,
+        "slip_ratio": None if s is None else s.slip_ratio,
+        "rear_radius": None if s is None else s.rear_radius,
+        "psi": st.psi,
     }
 
 
 # --------------------------------------------------------------------------- view
-def _body_points(p: Params) -> dict[str, tuple[float, float]]:
-    """Wheel contact points in the body frame (rear-axle midpoint origin)."""
-    h = 0.5 * p.track
-    if _is_tricycle(p):
-        return {"front": (p.wheelbase, 0.0), "left": (0.0, h), "right": (0.0, -h)}
-    return {"front": (p.wheelbase, 0.0), "left": (0.0, 0.0), "right": (0.0, 0.0)}
-
-
 def build(view: Any, p: Params) -> dict[str, Any]:
     sc = view.scene
-    robot = sc.add_frame("/robot", show_axes=False)
-    h: dict[str, Any] = {"robot": robot}
+    h: dict[str, Any] = {"robot": sc.add_frame("/robot", show_axes=False)}
     h["chassis"] = v.add_segments(sc, "/robot/chassis", 2, color=v.BODY, thickness=7.0)
     h["seat"] = v.add_body(sc, "/robot/seat", 0.3, 0.22, 0.12, position=(0.0, 0.0, 0.32))
     h["wheels"] = {
-        k: v.add_wheel(sc, f"/robot/wheel_{k}", WHEEL_RADIUS, WHEEL_WIDTH)
-        for k in ("front", "left", "right")
+        k: v.add_wheel(sc, f"/robot/wheel_{k}", WHEEL_RADIUS, WHEEL_WIDTH) for k in WHEELS
     }
     h["axles"] = v.add_segments(sc, "/robot/icr/axle_lines", 3, thickness=2.0)
     h["circle"] = v.add_polyline(sc, "/robot/icr/circle", color=v.ICR, thickness=1.5, z=0.005)
@@ -240,49 +231,47 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["c2_label"] = v.add_label(sc, "/robot/icr/C2_label", "C′ (rear wheels)", (0.0, 0.0, 0.35))
     h["c2_line"] = v.add_segments(sc, "/robot/icr/C2_line", 1, color=v.SLIP, thickness=2.0)
     h["trail"] = v.add_trail(sc, "/icr/trail")
-    h["drawn_for"] = None  # the params the body-frame construction was drawn for
+    h["drawn_for"] = None  # the model the body-frame construction was drawn for
     return h
 
 
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
     """Per frame only the pose, the wheels' roll and the trail change: everything else is drawn
     in the body frame (children of /robot), so it is redrawn only when a parameter changes."""
-    v.set_pose(h["robot"], float(state[0]), float(state[1]), float(state[2]))
-    body = _body_points(p)
-    wl = h["wheels"]
-    wl["front"].set(*body["front"], p.steer, float(state[3]))
-    wl["left"].set(*body["left"], 0.0, float(state[4]))
-    wl["right"].set(*body["right"], 0.0, float(state[5]))
-    if h["drawn_for"] is not p and h["drawn_for"] != p:
-        h["drawn_for"] = p
-        _draw_construction(h, p, body)
+    m: Model = p.model
+    s = STATE.view(state)
+    v.set_pose(h["robot"], s.x, s.y, s.psi)
+    for k, roll in zip(WHEELS, s.roll, strict=True):
+        h["wheels"][k].set(*m.body[k], p.steer if k == "front" else 0.0, float(roll))
+    if h["drawn_for"] is not m:
+        h["drawn_for"] = m
+        _draw_construction(h, p, m)
     if history is not None and len(history) >= 1:
         h["trail"].update(history, history.states[:, :2])
 
 
-def _draw_construction(h: dict[str, Any], p: Params, pts: dict[str, tuple[float, float]]) -> None:
+def _line_to(c: np.ndarray, tips: list[np.ndarray]) -> np.ndarray:
+    """The segment from the centre c to the farther of two arrow tips (a line through both)."""
+    return np.array([[c, max(tips, key=lambda q: float(np.linalg.norm(q - c)))]])
+
+
+def _draw_construction(h: dict[str, Any], p: Params, m: Model) -> None:
     """Axle lines, C, the rear point's circle, velocity arrows and the slip construction, in
     the body frame: origin at the rear-axle midpoint, x forward, y to the left."""
-    tri = _is_tricycle(p)
-    wb = p.wheelbase
+    tri, wb, s = m.tricycle, p.wheelbase, m.slip
     h["wheels"]["right"].frame.visible = tri
-    half = 0.5 * p.track if tri else 0.0
-    v.set_segments(
-        h["chassis"],
-        np.array([[[0.0, 0.0], [wb, 0.0]], [[0.0, -half], [0.0, half]]]),
-        z=WHEEL_RADIUS + 0.05,
-    )
-    e = np.array([1.0, 0.0])
-    n = np.array([0.0, 1.0])
+    half = m.body["left"][1]
+    chassis = np.array([[[0.0, 0.0], [wb, 0.0]], [[0.0, -half], [0.0, half]]])
+    v.set_segments(h["chassis"], chassis, z=WHEEL_RADIUS + 0.05)
+    e, n = np.array([1.0, 0.0]), np.array([0.0, 1.0])
     ef = np.array([math.cos(p.steer), math.sin(p.steer)])
     nf = np.array([-math.sin(p.steer), math.cos(p.steer)])
-    pt = {k: np.array(b) for k, b in pts.items()}
+    pt = {k: np.array(b) for k, b in m.body.items()}
     icr = v.clamp_far(kin.bicycle_icr(0.0, 0.0, 0.0, p.steer, wb), FAR)
     c = None if icr is None else np.array(icr)
-    mid = np.zeros(2)
 
     # axle lines: front wheel, and the rear axle line through both rear wheels
-    rear_seg = v.axle_segment(mid, n, c)
+    rear_seg = v.axle_segment(np.zeros(2), n, c)
     if tri:  # make sure the rear line covers both rear wheels
         t0 = min(float(rear_seg[0][1]), -half) - 0.3
         t1 = max(float(rear_seg[1][1]), half) + 0.3
@@ -290,18 +279,14 @@ def _draw_construction(h: dict[str, Any], p: Params, pts: dict[str, tuple[float,
     front_seg = v.axle_segment(pt["front"], nf, c)
     v.set_segments(h["axles"], np.array([rear_seg, front_seg, front_seg]))
 
-    h["marker"].visible = c is not None
-    h["label"].visible = c is not None
-    h["circle"].visible = c is not None
+    h["marker"].visible = h["label"].visible = h["circle"].visible = c is not None
     if c is not None:
         h["marker"].position = (float(c[0]), float(c[1]), 0.09)
         h["label"].position = (float(c[0]), float(c[1]), 0.35)
         r = float(np.linalg.norm(c))
         v.set_polyline(h["circle"], v.circle_points(float(c[0]), float(c[1]), r, 120), z=0.005)
 
-    w = kin.tricycle_wheel_speeds(p.speed, p.steer, wb, _track(p), RADII)
-    s = _wheel_rates(p)[3]
-    k = ARROW_SCALE
+    w, k = m.speeds, ARROW_SCALE
     starts = np.array([pt["front"], pt["left"], pt["right"]])
     vecs = np.array([k * w.v_front * ef, k * w.v_left * e, k * w.v_right * e])
     if not tri:
@@ -309,56 +294,51 @@ def _draw_construction(h: dict[str, Any], p: Params, pts: dict[str, tuple[float,
     v.set_arrows(h["vel"], starts, vecs, z=0.06)
 
     # construction line through the tips of the rear velocity arrows (they meet the axle at C)
+    h["construct"].visible = tri and c is not None
     if tri and c is not None:
         tips = [pt["left"] + vecs[1], pt["right"] + vecs[2]]
-        far_tip = max(tips, key=lambda q: float(np.linalg.norm(q - c)))
-        v.set_segments(h["construct"], np.array([[c, far_tip]]), z=0.06)
-        h["construct"].visible = True
-    else:
-        h["construct"].visible = False
+        v.set_segments(h["construct"], _line_to(c, tips), z=0.06)
 
-    detuned = tri and s is not None and abs(s.slip_speed) > 1e-9
+    detuned = s is not None and abs(s.slip_speed) > 1e-9
     h["slip"].visible = detuned
     c2_shown = False
-    if detuned and s is not None:
+    if s is not None and detuned:
         v.set_arrows(h["slip"], pt["right"] + vecs[2], k * s.slip_speed * e, z=0.06)
         if s.rear_radius is not None and abs(s.rear_radius) < FAR:
             c2 = s.rear_radius * n
             tips = [pt["left"] + vecs[1], pt["right"] + k * RADII[2] * s.rate_commanded * e]
-            far_tip = max(tips, key=lambda q: float(np.linalg.norm(q - c2)))
             h["c2"].position = (float(c2[0]), float(c2[1]), 0.07)
             h["c2_label"].position = (float(c2[0]), float(c2[1]), 0.55)
-            v.set_segments(h["c2_line"], np.array([[c2, far_tip]]), z=0.065)
+            v.set_segments(h["c2_line"], _line_to(c2, tips), z=0.065)
             c2_shown = True
-    for key in ("c2", "c2_label", "c2_line"):
-        h[key].visible = c2_shown
+    h["c2"].visible = h["c2_label"].visible = h["c2_line"].visible = c2_shown
 
 
 # --------------------------------------------------------------------------- checks
-def _wheel_paths(traj: Trajectory, body: dict[str, tuple[float, float]]) -> dict[str, np.ndarray]:
-    x, y, psi = traj.state("x"), traj.state("y"), traj.state("psi")
-    c, s = np.cos(psi), np.sin(psi)
-    return {
-        k: np.column_stack([x + c * bx - s * by, y + s * bx + c * by])
-        for k, (bx, by) in body.items()
-    }
-
-
 def _central_velocity(path: np.ndarray, t: np.ndarray) -> np.ndarray:
     return (path[2:] - path[:-2]) / (t[2:] - t[:-2])[:, None]
 
 
-def _check_perpendicular(traj: Trajectory) -> CheckResult:
+def _contact_velocities(traj: Trajectory) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Each wheel's contact point along the integrated path (interior samples) and its velocity
+    by central differences."""
+    x, y, psi = traj.state("x"), traj.state("y"), traj.state("psi")
+    c, s = np.cos(psi), np.sin(psi)
+    out = {}
+    for k, (bx, by) in traj.params.model.body.items():
+        path = np.column_stack([x + c * bx - s * by, y + s * bx + c * by])
+        out[k] = (path[1:-1], _central_velocity(path, traj.t))
+    return out
+
+
+def _check_perpendicular(traj: Trajectory, rerun: Rerun) -> CheckResult:
     """Velocity of every wheel (finite differences of the integrated path) ⟂ line C→wheel."""
-    p = traj.params
-    paths = _wheel_paths(traj, _body_points(p))
     cx, cy = traj.readouts["icr_x"][1:-1], traj.readouts["icr_y"][1:-1]
     if not (np.all(np.isfinite(cx)) and np.all(np.isfinite(cy))):
         return CheckResult(False, "no ICR reported", "an ICR at every instant")
     worst = 0.0
-    for path in paths.values():
-        vel = _central_velocity(path, traj.t)
-        rel = path[1:-1] - np.column_stack([cx, cy])
+    for at, vel in _contact_velocities(traj).values():
+        rel = at - np.column_stack([cx, cy])
         cosang = np.abs(np.sum(vel * rel, axis=1)) / (
             np.linalg.norm(vel, axis=1) * np.linalg.norm(rel, axis=1)
         )
@@ -377,38 +357,29 @@ def _fit_circle(xy: np.ndarray) -> tuple[float, float, float]:
     return cx, cy, math.sqrt(cx * cx + cy * cy - cc)
 
 
-def _check_radius(traj: Trajectory) -> CheckResult:
+def _check_radius(traj: Trajectory, rerun: Rerun) -> CheckResult:
     p = traj.params
-    xy = traj.states[:, :2]
-    _, _, r_fit = _fit_circle(xy)
+    _, _, r_fit = _fit_circle(traj.states[:, :2])
     # the side of the centre: sign of the heading change
-    sign = math.copysign(1.0, traj.state("psi")[-1] - traj.state("psi")[0]) * math.copysign(
-        1.0, p.speed
-    )
-    r_fit *= sign
+    psi = traj.state("psi")
+    r_fit *= math.copysign(1.0, psi[-1] - psi[0]) * math.copysign(1.0, p.speed)
     expected = p.wheelbase / math.tan(p.steer)
     ok = abs(r_fit - expected) < 1e-6 * abs(expected)
     return CheckResult(ok, f"R from circle fit = {r_fit:.6f} m", f"l cot φ = {expected:.6f} m")
 
 
-def _check_detuned(traj: Trajectory) -> CheckResult:
+def _check_detuned(traj: Trajectory, rerun: Rerun) -> CheckResult:
     """Tread speed r·Δθ/Δt minus contact speed from the path: right wheel slips, others 0."""
     p = traj.params
-    paths = _wheel_paths(traj, _body_points(p))
-    t = traj.t
+    psi = traj.state("psi")[1:-1]
     slips = {}
-    for key, roll in (("front", "roll_front"), ("left", "roll_left"), ("right", "roll_right")):
-        vel = _central_velocity(paths[key], t)
-        if key == "front":
-            psi = traj.state("psi")[1:-1] + p.steer
-        else:
-            psi = traj.state("psi")[1:-1]
-        along = vel[:, 0] * np.cos(psi) + vel[:, 1] * np.sin(psi)
-        tread = WHEEL_RADIUS * _central_velocity(traj.state(roll)[:, None], t)[:, 0]
-        slips[key] = float(np.max(np.abs(tread - along)))
+    for k, (_, vel) in _contact_velocities(traj).items():
+        head = psi + p.steer if k == "front" else psi
+        along = vel[:, 0] * np.cos(head) + vel[:, 1] * np.sin(head)
+        tread = WHEEL_RADIUS * _central_velocity(traj.state(f"roll_{k}")[:, None], traj.t)[:, 0]
+        slips[k] = float(np.max(np.abs(tread - along)))
     right = float(np.median(traj.readouts["slip_speed"]))
-    w = kin.tricycle_wheel_speeds(p.speed, p.steer, p.wheelbase, p.track, RADII)
-    expected_right = p.detune / 100.0 * w.v_right
+    expected_right = p.detune / 100.0 * p.model.speeds.v_right
     ok = (
         slips["front"] < 1e-4
         and slips["left"] < 1e-4
@@ -423,7 +394,7 @@ def _check_detuned(traj: Trajectory) -> CheckResult:
     )
 
 
-def _check_straight(traj: Trajectory) -> CheckResult:
+def _check_straight(traj: Trajectory, rerun: Rerun) -> CheckResult:
     no_icr = bool(np.all(np.isnan(traj.readouts["icr_x"])))
     dpsi = float(np.max(np.abs(traj.state("psi"))))
     dy = float(np.max(np.abs(traj.state("y"))))
@@ -441,13 +412,7 @@ CHECKS = (
         "velocities ⟂ CP",
         "Set φ = −35°, l = 1.5 m, d = 1.0 m: every green velocity arrow stays perpendicular to "
         "the line from C to its wheel, and all axle lines pass through C.",
-        {
-            "vehicle": "tricycle",
-            "steer": math.radians(-35),
-            "wheelbase": 1.5,
-            "track": 1.0,
-            "speed": 1.3,
-        },
+        dict(vehicle="tricycle", steer=math.radians(-35), wheelbase=1.5, track=1.0, speed=1.3),
         3.0,
         _check_perpendicular,
     ),
@@ -464,14 +429,14 @@ CHECKS = (
         "Tricycle, detune +15 %: the right rear wheel now spins faster than the ground passes "
         "(magenta arrow, slip readout ≈ 0.15 v_right), while the front and left wheels still "
         "roll without slip and the body keeps the same circle about C.",
-        {
-            "vehicle": "tricycle",
-            "steer": math.radians(20),
-            "detune": 15.0,
-            "speed": 1.2,
-            "wheelbase": 1.4,
-            "track": 0.9,
-        },
+        dict(
+            vehicle="tricycle",
+            steer=math.radians(20),
+            detune=15.0,
+            speed=1.2,
+            wheelbase=1.4,
+            track=0.9,
+        ),
         2.0,
         _check_detuned,
     ),
@@ -486,52 +451,20 @@ CHECKS = (
 )
 
 
-# --------------------------------------------------------------------------- actions
-def _straight(state: np.ndarray, p: Params):
-    return state.copy(), {"steer": 0.0}
-
-
-def _full_left(state: np.ndarray, p: Params):
-    return state.copy(), {"steer": MAX_STEER}
-
-
-def _full_right(state: np.ndarray, p: Params):
-    return state.copy(), {"steer": -MAX_STEER}
-
-
-def _detune(state: np.ndarray, p: Params):
-    return state.copy(), {"vehicle": "tricycle", "detune": 20.0}
-
-
 ACTIONS = (
-    Action("straight", "Straight (φ = 0)", _straight, "No ICR: the axle lines are parallel"),
-    Action("full_left", "Full left (φ = 60°)", _full_left),
-    Action("full_right", "Full right (φ = −60°)", _full_right),
-    Action("detune", "Detune right rear +20 %", _detune, "Tricycle: one wheel too fast"),
-)
-
-
-LESSON = Lesson(
-    id="icr",
-    title="Instantaneous centre of rotation",
-    summary=(
-        "Bicycle and tricycle (slides 12–13): every rolling wheel moves perpendicular to its "
-        "axle line, so the axle lines meet at the instantaneous centre of rotation C and the "
-        "robot turns about it with R = l cot φ. Detune one rear wheel of the tricycle and the "
-        "wheels no longer agree on one C: a wheel has to slip."
+    Action.preset("straight", "Straight (φ = 0)", "No ICR: the axle lines are parallel", steer=0.0),
+    Action.preset("full_left", "Full left (φ = 60°)", steer=MAX_STEER),
+    Action.preset("full_right", "Full right (φ = −60°)", steer=-MAX_STEER),
+    Action.preset(
+        "detune",
+        "Detune right rear +20 %",
+        "Tricycle: one wheel too fast",
+        vehicle="tricycle",
+        detune=20.0,
     ),
-    text=__doc__,
-    params=PARAMS,
-    state_names=STATE_NAMES,
-    initial=initial,
-    step=step,
-    readouts=readouts,
-    readout_specs=READOUTS,
-    dt=0.01,
-    checks=CHECKS,
-    actions=ACTIONS,
-    build=build,
-    draw=draw,
-    order=10,
-    camera=((2.3, -2.6, 4.3), (2.1, 1.8, 0.0)),
 )
+
+DT = 0.01
+ORDER = 10
+CAMERA = ((2.3, -2.6, 4.3), (2.1, 1.8, 0.0))
+FOLLOW = "/robot"

@@ -4,8 +4,6 @@ derivations."""
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
-from unittest import mock
 
 import numpy as np
 import pytest
@@ -13,24 +11,21 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import ackermann as ak
+from wmr_lab.lab import registry
 from wmr_lab.lab.runner import LessonRun, run_lesson
+from wmr_lab.view.context import ViewContext
 
-L = ak.LESSON
+L = registry.get("ackermann")
 
 
 def _params(**kw):
     return L.defaults().replace(**kw)
 
 
-class _Scene:
-    """Every add_* call returns a fresh mock handle (a MagicMock's return_value is shared)."""
-
-    def __getattr__(self, name):
-        return lambda *a, **k: mock.MagicMock()
-
-
-def _fake_view():
-    return SimpleNamespace(scene=_Scene(), add_plot=lambda *a, **k: mock.MagicMock())
+def _fake_view(fake_scene):
+    """The suite's recording fake scene (conftest), which also validates what draw() sets."""
+    rec = fake_scene()
+    return ViewContext(scene=rec, gui=rec, client=rec)
 
 
 def _ro(**kw):
@@ -183,8 +178,8 @@ def test_actions():
     assert L.action("straight").apply(s, p)[1] == {"steer": 0.0}
 
 
-def test_view_markers_follow_the_mismatch():
-    view = _fake_view()
+def test_view_markers_follow_the_mismatch(fake_scene):
+    view = _fake_view(fake_scene)
     p = _params(ackermann=100.0)
     h = ak.build(view, p)
     ak.draw(view, h, ak.initial(p), p, None)

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
-from unittest import mock
 
 import numpy as np
 import pytest
@@ -12,9 +10,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lessons import icr
+from wmr_lab.lab import registry
 from wmr_lab.lab.runner import LessonRun, run_lesson
+from wmr_lab.view.context import ViewContext
 
-L = icr.LESSON
+L = registry.get("icr")
 R_W = icr.WHEEL_RADIUS
 
 
@@ -22,15 +22,10 @@ def _params(**kw):
     return L.defaults().replace(**kw)
 
 
-class _Scene:
-    """Every add_* call returns a fresh mock handle (a MagicMock's return_value is shared)."""
-
-    def __getattr__(self, name):
-        return lambda *a, **k: mock.MagicMock()
-
-
-def _fake_view():
-    return SimpleNamespace(scene=_Scene(), add_plot=lambda *a, **k: mock.MagicMock())
+def _fake_view(fake_scene):
+    """The suite's recording fake scene (conftest), which also validates what draw() sets."""
+    rec = fake_scene()
+    return ViewContext(scene=rec, gui=rec, client=rec)
 
 
 def test_defaults_and_order():
@@ -164,11 +159,13 @@ def test_actions():
     assert L.action("full_right").apply(s, p)[1]["steer"] == pytest.approx(math.radians(-60))
     new, upd = L.action("detune").apply(s, p)
     assert upd == {"vehicle": "tricycle", "detune": 20.0}
-    assert new is not s
+    # a preset changes parameters only: the state comes back unchanged (states are never
+    # mutated, so it may be the same array)
+    assert np.array_equal(new, s) and new is not s
 
 
-def test_view_hides_c_when_straight_and_shows_c_prime_when_detuned():
-    view = _fake_view()
+def test_view_hides_c_when_straight_and_shows_c_prime_when_detuned(fake_scene):
+    view = _fake_view(fake_scene)
     p = _params(steer=0.0)
     h = icr.build(view, p)
     run = LessonRun(L, p.as_dict())
