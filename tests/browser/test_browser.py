@@ -392,7 +392,7 @@ def _pause_when_connected(lab: tools.LabServer, lesson_id: str) -> None:
         while time.monotonic() < deadline:
             sessions = lab.lab.sessions_of(lesson_id)
             if sessions:
-                sessions[0].run.playing = False
+                sessions[0].run.pause()
                 return
             time.sleep(0.05)
 

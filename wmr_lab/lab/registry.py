@@ -30,9 +30,7 @@ def _load() -> tuple[Lesson, ...]:
         if info.ispkg or info.name.startswith("_"):
             continue
         module = importlib.import_module(f"lessons.{info.name}")
-        if isinstance(getattr(module, "LESSON", None), Lesson):  # contract v1, being retired
-            found.append(module.LESSON)
-        elif hasattr(module, "PARAMS") and hasattr(module, "step"):
+        if hasattr(module, "PARAMS") and hasattr(module, "step"):
             found.append(lesson_from_module(module, file_to_id(info.name)))
     found.sort(key=lambda lesson: (lesson.order, lesson.id))
     return tuple(found)
