@@ -70,18 +70,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from wmr_lab import view as v
-from wmr_lab.lab.lesson import (
-    Action,
-    Check,
-    CheckResult,
-    Params,
-    Readout,
-    Rerun,
-    StateLayout,
-    Trajectory,
-    degrees_readout,
-    number,
-)
+from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics import kinematics as kin
 
 WHEEL_RADIUS = 0.2  # m
@@ -93,32 +82,18 @@ FAR = 60.0  # m: lines are not drawn farther than this
 PLOT_N = 40  # plot samples per side (steer = 0 is left out: 0/0 there)
 STRAIGHT = 1e-9  # rad: smaller steering angles are shown as straight driving
 
+# fmt: off
 PARAMS = (
     number("wheelbase", "Wheelbase l", "m", 0.5, 3.0, 0.05, 1.2, "Rear axle to front axle"),
     number("track", "Track d", "m", 0.3, 2.0, 0.05, 0.8, "Distance between left and right wheels"),
-    number(
-        "steer",
-        "Steering angle φ (centre wheel)",
-        "rad",
-        -MAX_STEER,
-        MAX_STEER,
-        math.radians(1),
-        math.radians(20),
-        "Angle of a virtual front wheel on the centre line; positive turns left",
-        degrees=True,
-    ),
-    number(
-        "ackermann",
-        "Ackermann",
-        "%",
-        0.0,
-        100.0,
-        1.0,
-        100.0,
-        "0 % = parallel steering, 100 % = true Ackermann",
-    ),
+    number("steer", "Steering angle φ (centre wheel)", "rad", -MAX_STEER, MAX_STEER,
+           math.radians(1), math.radians(20),
+           "Angle of a virtual front wheel on the centre line; positive turns left", degrees=True),
+    number("ackermann", "Ackermann", "%", 0.0, 100.0, 1.0, 100.0,
+           "0 % = parallel steering, 100 % = true Ackermann"),
     number("speed", "Speed v", "m/s", -2.0, 2.0, 0.05, 1.0, "Speed of the rear-axle midpoint"),
 )
+# fmt: on
 
 WHEELS = ("fl", "fr", "rl", "rr")
 STATE = StateLayout("x", "y", "psi", ("rolls", tuple(f"roll_{k}" for k in WHEELS)))

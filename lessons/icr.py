@@ -67,18 +67,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from wmr_lab import view as v
-from wmr_lab.lab.lesson import (
-    Action,
-    Check,
-    CheckResult,
-    Params,
-    Readout,
-    Rerun,
-    StateLayout,
-    Trajectory,
-    choice,
-    number,
-)
+from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics import kinematics as kin
 
 WHEEL_RADIUS = 0.2  # m, every wheel
@@ -89,39 +78,20 @@ ARROW_SCALE = 0.8  # m of arrow per m/s
 FAR = 60.0  # an ICR farther than this from the robot is drawn as "at infinity"
 WHEELS = ("front", "left", "right")
 
+# fmt: off
 PARAMS = (
-    choice(
-        "vehicle",
-        "Vehicle",
-        ("bicycle", "tricycle"),
-        "tricycle",
-        "Bicycle (slide 12): one rear wheel. Tricycle (slide 13): two rear wheels.",
-    ),
-    number(
-        "steer",
-        "Steering angle φ",
-        "rad",
-        -MAX_STEER,
-        MAX_STEER,
-        math.radians(1),
-        math.radians(20),
-        "Front wheel angle relative to the body; positive turns left",
-        degrees=True,
-    ),
+    choice("vehicle", "Vehicle", ("bicycle", "tricycle"), "tricycle",
+           "Bicycle (slide 12): one rear wheel. Tricycle (slide 13): two rear wheels."),
+    number("steer", "Steering angle φ", "rad", -MAX_STEER, MAX_STEER, math.radians(1),
+           math.radians(20), "Front wheel angle relative to the body; positive turns left",
+           degrees=True),
     number("wheelbase", "Wheelbase l", "m", 0.5, 3.0, 0.05, 1.2, "Rear axle to front wheel"),
     number("track", "Track d (tricycle)", "m", 0.3, 2.0, 0.05, 0.8, "Distance between rear wheels"),
     number("speed", "Speed v", "m/s", -2.0, 2.0, 0.05, 1.0, "Speed of the rear-axle midpoint"),
-    number(
-        "detune",
-        "Right-rear detune (tricycle)",
-        "%",
-        -50.0,
-        50.0,
-        1.0,
-        0.0,
-        "Drive the right rear wheel this much faster (+) or slower (−) than one ICR needs",
-    ),
+    number("detune", "Right-rear detune (tricycle)", "%", -50.0, 50.0, 1.0, 0.0,
+           "Drive the right rear wheel this much faster (+) or slower (−) than one ICR needs"),
 )
+# fmt: on
 
 STATE = StateLayout("x", "y", "psi", ("roll", tuple(f"roll_{k}" for k in WHEELS)))
 

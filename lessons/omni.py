@@ -84,21 +84,7 @@ from typing import Any
 import numpy as np
 
 from wmr_lab import view as v
-from wmr_lab.lab.lesson import (
-    Action,
-    Check,
-    CheckResult,
-    Param,
-    Params,
-    Readout,
-    Rerun,
-    StateLayout,
-    Trajectory,
-    choice,
-    degrees_readout,
-    number,
-    toggle,
-)
+from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics import omni
 
 THREE = "three-omni"

@@ -74,18 +74,7 @@ from typing import Any
 import numpy as np
 
 from wmr_lab import view as v
-from wmr_lab.lab.lesson import (
-    Action,
-    Check,
-    CheckResult,
-    Params,
-    Readout,
-    Rerun,
-    StateLayout,
-    Trajectory,
-    degrees_readout,
-    number,
-)
+from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics import kinematics as kin
 
 RADIUS = 0.3  # m, disk radius (only for the rolling angle and the picture)

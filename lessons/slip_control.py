@@ -87,19 +87,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from wmr_lab import view as v
-from wmr_lab.lab.lesson import (
-    Action,
-    Check,
-    CheckResult,
-    Params,
-    Readout,
-    Rerun,
-    StateLayout,
-    Task,
-    Trajectory,
-    choice,
-    number,
-)
+from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics import control, reproduce
 from wmr_lab.physics import platform as pf
 from wmr_lab.physics.omni import three_wheel_geometry, world_to_body

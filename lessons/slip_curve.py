@@ -95,19 +95,7 @@ from typing import Any
 import numpy as np
 
 from wmr_lab import view as v
-from wmr_lab.lab.lesson import (
-    Action,
-    Check,
-    CheckResult,
-    Params,
-    Readout,
-    Rerun,
-    StateLayout,
-    Trajectory,
-    choice,
-    number,
-    toggle,
-)
+from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics.slip import (
     SURFACES,
     Burckhardt,

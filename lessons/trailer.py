@@ -67,18 +67,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from wmr_lab import view as v
-from wmr_lab.lab.lesson import (
-    Check,
-    CheckResult,
-    Params,
-    Readout,
-    Rerun,
-    StateLayout,
-    Trajectory,
-    choice,
-    degrees_readout,
-    number,
-)
+from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics import kinematics as kin
 
 HITCH_LIMIT = math.radians(90)  # |θ| at which the trailer would hit the tractor: stop

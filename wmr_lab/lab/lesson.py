@@ -46,13 +46,11 @@ import numpy as np
 
 from wmr_lab.physics.errors import LabError, ParamError, did_you_mean, unknown
 
-__all__ = [
+__all__ = [  # what a lesson file takes with ``from wmr_lab.lab.lesson import *``
     "Action",
     "Check",
     "CheckResult",
     "Exercise",
-    "Lesson",
-    "LabError",
     "Param",
     "ParamError",
     "Params",
@@ -64,7 +62,6 @@ __all__ = [
     "Verdict",
     "choice",
     "degrees_readout",
-    "lesson_from_module",
     "number",
     "toggle",
 ]
