@@ -34,12 +34,12 @@ def client() -> TestClient:
 
 @pytest.fixture(scope="module")
 def lab_client(ports) -> tuple[TestClient, Lab]:
-    first = ports.block(len(LESSONS))
-    lab = Lab(host="127.0.0.1", viser_port=first, lessons=LESSONS)
+    lab = Lab(host="127.0.0.1", lessons=LESSONS, base_url="http://127.0.0.1:8000")
     with TestClient(create_app(lab)) as c:
+        internal = [lab.internal_port(i) for i in IDS]
         yield c, lab
-    for k in range(len(LESSONS)):
-        assert ports.bindable(first + k), f"viewer port {first + k} still busy after shutdown"
+    for port in internal:
+        assert ports.bindable(port), f"internal viewer port {port} still busy after shutdown"
 
 
 class _Refs(HTMLParser):
@@ -135,12 +135,15 @@ def test_list_lessons_with_lab(lab_client: tuple[TestClient, Lab]) -> None:
     c, lab = lab_client
     data = c.get("/api/lessons").json()
     assert [d["id"] for d in data] == IDS
-    for k, d in enumerate(data):
-        check_spec(d, d["id"])
-        assert d["viewer_url"] == f"http://127.0.0.1:{lab.viser_port + k}/"
+    for d in data:
+        check_spec(d, d["id"])  # one port: every viewer is a path of the lab's own address
+        assert d["viewer_url"] == f"http://127.0.0.1:8000/lessons/{d['id']}/"
     assert set(lab.servers) == set(IDS), "the lifespan started one viewer per lesson"
-    for k, lesson_id in enumerate(IDS):
-        assert lab.servers[lesson_id].get_port() == lab.viser_port + k
+    internal = {lab.internal_port(i) for i in IDS}
+    assert len(internal) == len(IDS) and 8000 not in internal  # OS-assigned, never announced
+    for lesson_id in IDS:
+        page = c.get(f"/lessons/{lesson_id}/")
+        assert page.status_code == 200 and b"<html" in page.content[:200].lower()
 
 
 @pytest.mark.parametrize("lesson_id", IDS)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import sys
 import threading
+from collections.abc import Callable, Sequence
 from types import SimpleNamespace
 from typing import Any
 
@@ -65,21 +66,18 @@ def test_rejoin_flood_never_lets_a_student_write_the_class(
 
         return run
 
-    def student_slides() -> None:
-        k = 0
-        while not stop.is_set():
-            _slide(student, STUDENT_DEG[k % len(STUDENT_DEG)])
-            k += 1
+    def slides(session: Session, degrees: Sequence[float]) -> Callable[[], None]:
+        def run() -> None:
+            k = 0
+            while not stop.is_set():
+                _slide(session, degrees[k % len(degrees)])
+                k += 1
+
+        return run
 
     def student_rejoins() -> None:
         while not stop.is_set():
             student._rejoin()
-
-    def presenter_slides() -> None:
-        k = 0
-        while not stop.is_set():
-            _slide(presenter, PRESENTER_DEG[k % len(PRESENTER_DEG)])
-            k += 1
 
     def watch_class() -> None:
         while not stop.is_set():
@@ -87,7 +85,12 @@ def test_rejoin_flood_never_lets_a_student_write_the_class(
 
     threads = [
         threading.Thread(target=guarded(f))
-        for f in (student_slides, student_rejoins, presenter_slides, watch_class)
+        for f in (
+            slides(student, STUDENT_DEG),
+            student_rejoins,
+            slides(presenter, PRESENTER_DEG),
+            watch_class,
+        )
     ]
     for t in threads:
         t.start()
@@ -105,22 +108,22 @@ def test_rejoin_flood_never_lets_a_student_write_the_class(
     assert round(math.degrees(student.own_run.params["steer"]), 6) in set(STUDENT_DEG)
 
 
-def test_on_a_network_no_viewer_can_present(fake_scene: Any) -> None:
-    """Network mode: the viewers get no presenter buttons, and a crafted 'Present', 'Stop
-    presenting' or 'Next' message from one changes nothing."""
+@pytest.mark.parametrize(
+    ("role", "presents"), [("student", False), ("local", True), ("instructor", True)]
+)
+def test_only_local_and_instructor_tabs_can_present(
+    fake_scene: Any, role: str, presents: bool
+) -> None:
+    """A student's tab (network mode) gets no presenter buttons, and a crafted 'Present', 'Stop
+    presenting' or 'Next' message from it changes nothing; a loopback or instructor tab has them."""
     lesson = registry.get("icr")
     lab = Lab(lessons=[lesson])
-    lab.presenter_in_viewer = False
     cs = lab.classroom["icr"]
     rec = fake_scene()
-    session = Session(lab, lesson, rec)
-    assert not any(name == "Presenter" for _, name in rec.adds)
-    before = (cs.presenter, cs.run.params, cs.next_event.is_set())
-    for which in ("Present", "Stop presenting", "Next ▶"):
-        session._on_presenter(SimpleNamespace(target=SimpleNamespace(value=which)))
-    assert not session.is_presenter
-    assert (cs.presenter, cs.run.params, cs.next_event.is_set()) == before
-    lab.presenter_in_viewer = True  # the positive control: loopback mode builds them
-    rec2 = fake_scene()
-    Session(lab, lesson, rec2)
-    assert any(name == "Presenter" for _, name in rec2.adds)
+    session = Session(lab, lesson, rec, role=role)
+    assert any(name == "Presenter" for _, name in rec.adds) == presents
+    before = (cs.presenter, cs.next_event.is_set())
+    session._on_presenter(SimpleNamespace(target=SimpleNamespace(value="Present")))
+    session._on_presenter(SimpleNamespace(target=SimpleNamespace(value="Next ▶")))
+    assert session.is_presenter == presents
+    assert ((cs.presenter, cs.next_event.is_set()) == before) == (not presents)

@@ -26,9 +26,12 @@ def local():
         yield c
 
 
+TOKEN = "tok-123"
+
+
 @pytest.fixture(scope="module")
 def network():
-    app = create_app(None, token="tok-123", allowed_hosts=["testserver"])
+    app = create_app(None, token=TOKEN, allowed_hosts=["testserver"], join_code="class-code")
     with TestClient(app) as c:
         yield c
 
@@ -73,22 +76,33 @@ def test_same_origin_write_and_reads_are_allowed(local) -> None:
 @pytest.mark.parametrize(("method", "path", "body"), WRITES)
 def test_network_mode_writes_need_the_token(network, method, path, body) -> None:
     kw = {"json": body} if body is not None else {}
-    before = network.get("/api/lessons/icr/params").json()
+    read = {"X-WMR-Token": TOKEN}  # network mode: reads need the token (or the class link) too
+    before = network.get("/api/lessons/icr/params", headers=read).json()
     r = getattr(network, method)(path, **kw)
     assert r.status_code == 401 and "token" in r.json()["detail"]
     r = getattr(network, method)(path, headers={"Authorization": "Bearer wrong"}, **kw)
     assert r.status_code == 401
-    assert network.get("/api/lessons/icr/params").json() == before
+    assert network.get("/api/lessons/icr/params", headers=read).json() == before
     r = getattr(network, method)(path, headers={"Authorization": "Bearer tok-123"}, **kw)
     assert r.status_code in (200, 409), r.text
     network.post("/api/demos/icr-tour/stop", headers={"X-WMR-Token": "tok-123"})
     network.post("/api/lessons/icr/reset?token=tok-123")
 
 
-def test_network_mode_reads_need_no_token_but_the_right_host(network) -> None:
-    assert network.get("/api/lessons").status_code == 200
-    r = network.get("/api/lessons", headers={"Host": "attacker.example"})
+def test_network_mode_reads_need_the_token_or_the_class_link_and_the_right_host(network) -> None:
+    """Network mode: a visitor without the class link or the token reads nothing (the API says
+    401, a page asks for the class link); the token or the class cookie opens it."""
+    assert network.get("/api/lessons").status_code == 401
+    page = network.get("/")
+    assert page.status_code == 403 and "class link" in page.text
+    assert network.get("/api/lessons", params={"token": TOKEN}).status_code == 200
+    r = network.get("/api/lessons", params={"token": TOKEN}, headers={"Host": "attacker.example"})
     assert r.status_code == 403
+    roles = network.app.state.roles
+    joined = network.get(f"/join/{roles.join_code}", follow_redirects=False)
+    assert joined.status_code == 303 and "wmr_role=student" in joined.headers["set-cookie"]
+    assert network.get("/api/lessons").status_code == 200  # the cookie is kept by the client
+    assert network.get("/join/wrong-code", follow_redirects=False).status_code == 403
 
 
 def test_bodies_are_bounded(local) -> None:

@@ -11,6 +11,7 @@ import argparse
 import ipaddress
 import logging
 import signal
+import socket
 import sys
 import time
 import traceback
@@ -58,7 +59,7 @@ def serve(argv: list[str]) -> int:
     parser.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
     parser.add_argument("--port", type=int, default=8000, help="index and HTTP API port")
     parser.add_argument(
-        "--viser-port", type=int, default=8080, help="first lesson viewer port (lesson k on +k)"
+        "--viser-port", type=int, default=None, help="deprecated and ignored (one port now)"
     )
     parser.add_argument(
         "--lesson", default=None, help="lesson a new browser opens on (/lab redirects there)"
@@ -72,50 +73,64 @@ def serve(argv: list[str]) -> int:
     t0 = time.perf_counter()
     import uvicorn
 
-    from wmr_lab.serve.live import Lab, PortInUseError, address_is_local, port_is_free
+    from wmr_lab.serve import hosts
+    from wmr_lab.serve.live import Lab
     from wmr_lab.serve.web import create_app
 
-    if not address_is_local(args.host):
+    if args.host.startswith("[") and args.host.endswith("]"):
+        args.host = args.host[1:-1]  # --host [::1]
+    if not hosts.bindable(args.host, 0):  # IPv4 or IPv6
         print(
             f"wmr-lab: {args.host} is not an address of this machine; choose another with --host",
             file=sys.stderr,
         )
         return 2
-    token = None
-    allowed_hosts = None
-    if _network_mode(args.host):
-        import secrets
-
-        token = secrets.token_urlsafe(16)
-        print(
-            f"WARNING: binding to {args.host}: the lab is reachable from the network, "
-            "by anyone who can reach this machine. The HTTP API's writes need the token "
-            f"below; the viewers ({args.host}, from port {args.viser_port}) cannot be protected "
-            "by it (see the README's Security section).",
-            file=sys.stderr,
-        )
-    if args.host not in ("0.0.0.0", "::"):
-        names = (
-            {args.host, "localhost", "127.0.0.1"} if not _network_mode(args.host) else {args.host}
-        )
-        allowed_hosts = [f"{n}:{args.port}" for n in names] + list(names)
-    if not port_is_free(args.host, args.port):
+    # every port clash is caught here, before anything is printed: the socket is bound now and
+    # held (uvicorn serves on it), so neither the viewers' internal ports nor anything else can
+    # take it from here on
+    try:
+        listener = _listen(args.host, args.port)
+    except OSError:
         print(
             f"wmr-lab: port {args.port} (index and API) is already in use; "
             "choose another with --port",
             file=sys.stderr,
         )
         return 2
-    lab = Lab(host=args.host, viser_port=args.viser_port, lessons=lessons)
-    lab.presenter_in_viewer = token is None  # on a network, no viewer gets presenter buttons
-    try:
-        lab.check_ports()
-        lab.start()
-    except PortInUseError as exc:
-        print(f"wmr-lab: {exc}", file=sys.stderr)
-        return 2
-    app = create_app(lab, default_lesson=args.lesson, token=token, allowed_hosts=allowed_hosts)
-    shown = lab.public_host
+    token = None
+    join_code = None
+    allowed_hosts = None
+    if args.viser_port is not None:
+        print(
+            "wmr-lab: --viser-port is deprecated and ignored: the viewers are served on --port "
+            "(/lessons/ID/), their internal ports are chosen by the OS",
+            file=sys.stderr,
+        )
+    if _network_mode(args.host):
+        import secrets
+
+        token = secrets.token_urlsafe(16)
+        join_code = secrets.token_urlsafe(6)
+        print(
+            f"WARNING: binding to {args.host}: the lab is reachable from the network. Students "
+            "join with the class link below; the instructor logs in once with the login link "
+            "(keep it private); anyone else gets a page asking for the class link. Plain HTTP: "
+            "cookies and the token travel in clear on the LAN (see the README's Security section).",
+            file=sys.stderr,
+        )
+    # Host must name this lab (DNS rebinding): on 0.0.0.0 / ::, any of the machine's addresses
+    allowed_hosts = hosts.allowed_hosts(args.host, args.port)
+    shown = hosts.public_host(args.host)  # the LAN address on 0.0.0.0; [::1] for ::1
+    lab = Lab(host=args.host, lessons=lessons, public_host=shown)
+    lab.base_url = f"http://{shown}:{args.port}"
+    lab.start()
+    app = create_app(
+        lab,
+        default_lesson=args.lesson,
+        token=token,
+        allowed_hosts=allowed_hosts,
+        join_code=join_code,
+    )
     print(f"WMR Lab index:  http://{shown}:{args.port}/")
     first = args.lesson or ids[0]
     print(f"Open a lesson:  http://{shown}:{args.port}/lab  (→ {lab.viewer_url(first)})")
@@ -123,6 +138,8 @@ def serve(argv: list[str]) -> int:
         print(f"  {lesson.id:<14} {lab.viewer_url(lesson.id)}")
     print(f"API docs:       http://{shown}:{args.port}/docs")
     if token is not None:
+        print(f"Class link (for students):      http://{shown}:{args.port}/join/{join_code}")
+        print(f"Instructor login (keep private): http://{shown}:{args.port}/login?token={token}")
         print(f"Instructor token (keep it private): {token}")
         print(f"  e.g. wmr-lab demo icr-tour --url http://{shown}:{args.port} --token {token}")
     config = uvicorn.Config(
@@ -132,6 +149,7 @@ def serve(argv: list[str]) -> int:
         log_level="warning",
         timeout_graceful_shutdown=0.5,  # type: ignore[arg-type]  # uvicorn takes a float
         lifespan="on",
+        ws_max_size=1 << 20,  # a viewer's websocket message: 1 MiB at most (viser's are small)
     )
     server = uvicorn.Server(config)
     orig_startup = server.startup
@@ -141,6 +159,13 @@ def serve(argv: list[str]) -> int:
         print(f"Ready in {time.perf_counter() - t0:.2f} s. Ctrl-C stops the lab.", flush=True)
 
     server.startup = startup  # type: ignore[method-assign]
+    orig_shutdown = server.shutdown
+
+    async def shutdown(sockets=None):  # pending long-polls answer 503 within the grace period
+        app.state.shutting_down.set()
+        await orig_shutdown(sockets=sockets)
+
+    server.shutdown = shutdown  # type: ignore[method-assign]
 
     def _on_sigterm(_signum: int, _frame: object) -> None:
         # uvicorn handles SIGTERM itself while it runs (graceful shutdown), restores this
@@ -149,13 +174,33 @@ def serve(argv: list[str]) -> int:
 
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        server.run()
+        server.run(sockets=[listener])
     except KeyboardInterrupt:  # Ctrl-C: uvicorn has shut down gracefully and re-raised it
         pass
     finally:
         signal.signal(signal.SIGTERM, previous)
         lab.stop()
+        listener.close()
     return 0
+
+
+def _listen(host: str, port: int) -> socket.socket:
+    """The index/API's listening socket, bound now (uvicorn serves on it), so a clash shows
+    before any URL is printed. ``::`` listens on IPv4 too."""
+    from wmr_lab.serve import hosts
+
+    family = hosts.family_of(host)
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        if family == socket.AF_INET6:
+            sock.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 0 if host == "::" else 1)
+        sock.bind((host, port))
+        sock.listen(2048)
+    except OSError:
+        sock.close()
+        raise
+    return sock
 
 
 def check(argv: list[str]) -> int:

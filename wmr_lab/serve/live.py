@@ -1,7 +1,9 @@
 """The live lab: one viser server per lesson, one session per browser tab, one sim loop.
 
 viser 1.1.1 gives the server no public way to read a page's URL, so each lesson runs its own
-``ViserServer`` (lesson k, 0-based in index order, on ``viser_port + k``). Each tab that connects
+``ViserServer``, on 127.0.0.1 at an OS-assigned port that is never announced: browsers reach it
+through the relay on the lab's one port (``/lessons/{id}/``, :mod:`wmr_lab.serve.relay`), and
+the door (:mod:`wmr_lab.serve.door`) refuses every other connection. Each tab that connects
 gets a :class:`Session`: its own :class:`~wmr_lab.lab.runner.LessonRun` (parameters, state,
 history), its own GUI (``client.gui``) and scene (``client.scene``), so two students never fight
 over a slider. One sim thread steps every session at the lesson's fixed dt (independent of the
@@ -17,6 +19,7 @@ import contextlib
 import functools
 import io
 import logging
+import secrets
 import socket
 import threading
 import time
@@ -30,6 +33,7 @@ from wmr_lab.lab.classroom import Classroom
 from wmr_lab.lab.lesson import Lesson, Param, Task
 from wmr_lab.lab.runner import LIVE_RECORD_DT, LessonRun
 from wmr_lab.physics.errors import LabError, ParamError, SimulationError
+from wmr_lab.serve import door
 from wmr_lab.view.context import ViewContext
 
 log = logging.getLogger("wmr_lab.serve.live")
@@ -41,6 +45,7 @@ SWITCH_INTERVAL = 0.0005  # s, see Lab.start
 MAX_STRIDE = 4  # a busy lab draws each tab at no less than FRAME_HZ / MAX_STRIDE
 BUSY_HIGH = 0.85  # fraction of the frame period: above it, draw tabs less often
 BUSY_LOW = 0.75  # below it (projected), draw them more often again
+PRESENTER_ROLES = frozenset({"local", "instructor"})  # the tabs that get Present / Stop / Next
 
 
 class PortInUseError(OSError):
@@ -80,10 +85,12 @@ class Session:
 
     alive: weakref.WeakSet[Session] = weakref.WeakSet()  # every Session not yet freed (leak checks)
 
-    def __init__(self, lab: Lab, lesson: Lesson, client: Any) -> None:
+    def __init__(self, lab: Lab, lesson: Lesson, client: Any, role: str = "local") -> None:
         self.lab = lab
         self.lesson = lesson
         self.client = client
+        self.role = role  # "local" (loopback), "student" or "instructor" (network mode)
+        self.can_present = role in PRESENTER_ROLES
         self.own_run = LessonRun(lesson, record_dt=LIVE_RECORD_DT, max_records=4000)
         self.cs = lab.classroom[lesson.id]
         self.broke_away = False  # left the class while presenter mode is on
@@ -212,7 +219,7 @@ class Session:
                 self.follow_box.on_update(self._on_follow)
                 rejoin = gui.add_button("Rejoin the class")
                 rejoin.on_click(lambda _e: self._rejoin())
-                if self.lab.presenter_in_viewer:  # never on a network: viser's socket has no token
+                if self.can_present:  # never for a student
                     present = gui.add_button_group(
                         "Presenter", ("Present", "Stop presenting", "Next ▶")
                     )
@@ -310,7 +317,7 @@ class Session:
                 self._syncing = False
 
     def _on_presenter(self, event: Any) -> None:
-        if not self.lab.presenter_in_viewer:  # a crafted message from a viewer on the network
+        if not self.can_present:  # a message crafted by a student's browser
             return
         which = event.target.value
         with self._route:
@@ -491,17 +498,23 @@ class Lab:
     def __init__(
         self,
         host: str = "127.0.0.1",
-        viser_port: int = 8080,
+        viser_port: int | None = None,
         lessons: Sequence[Lesson] | None = None,
         public_host: str | None = None,
+        base_url: str | None = None,
     ) -> None:
         self.host = host
-        self.viser_port = viser_port
+        if viser_port is not None:  # deprecated: the viewers are behind the lab's one port now
+            log.info(
+                "viser_port=%s is ignored: the viewers use OS-assigned internal ports", viser_port
+            )
         self.lessons = tuple(lessons if lessons is not None else registry.all_lessons())
         self.public_host = public_host or ("127.0.0.1" if host in ("0.0.0.0", "") else host)
+        # where browsers reach the lab's one port, e.g. "http://127.0.0.1:8000" (set by whoever
+        # serves the app); viewer URLs are made from it
+        self.base_url = base_url
+        self.relay_secret = secrets.token_urlsafe(32)  # the relay's key to the internal ports
         self.classroom = Classroom(self.lessons)
-        # presenter buttons in the viewer; off on a network (viser's websocket has no token)
-        self.presenter_in_viewer = True
         self.servers: dict[str, Any] = {}
         self.sessions: dict[tuple[str, int], Session] = {}
         self._sessions_lock = threading.Lock()
@@ -511,14 +524,19 @@ class Lab:
         self.stride = 1  # every tab is drawn every stride-th tick (see _adapt_stride)
         self._busy = 0.0  # smoothed fraction of the frame period the ticks take
 
-    def port_of(self, lesson_id: str) -> int:
-        for k, lesson in enumerate(self.lessons):
-            if lesson.id == lesson_id:
-                return self.viser_port + k
-        raise KeyError(lesson_id)
+    def internal_port(self, lesson_id: str) -> int:
+        """The lesson's internal viser port (127.0.0.1; only the relay may connect)."""
+        if lesson_id not in self.servers:
+            raise KeyError(lesson_id)
+        return int(self.servers[lesson_id].get_port())
+
+    port_of = internal_port  # the name the tools used
 
     def viewer_url(self, lesson_id: str) -> str:
-        return f"http://{self.public_host}:{self.port_of(lesson_id)}/"
+        """The lesson's viewer page on the lab's one port (absolute when ``base_url`` is set)."""
+        if lesson_id not in {lesson.id for lesson in self.lessons}:
+            raise KeyError(lesson_id)
+        return f"{(self.base_url or '').rstrip('/')}/lessons/{lesson_id}/"
 
     def picker_markdown(self, current: str) -> str:
         parts = []
@@ -526,47 +544,44 @@ class Lab:
             if lesson.id == current:
                 parts.append(f"**{lesson.title}**")
             else:
-                parts.append(f"[{lesson.title}]({self.viewer_url(lesson.id)})")
+                parts.append(f"[{lesson.title}](/lessons/{lesson.id}/)")
         return "Lessons: " + " · ".join(parts)
 
     def check_ports(self) -> None:
-        for k, lesson in enumerate(self.lessons):
-            port = self.viser_port + k
-            if not port_is_free(self.host, port):
-                raise PortInUseError(port, f"viewer of lesson '{lesson.id}'", "--viser-port")
+        """Nothing to check any more: the viewers bind OS-assigned ports on 127.0.0.1."""
 
     def start(self) -> None:
         import sys
 
         import viser
 
-        self.check_ports()
+        door.install()
+        door.register(self.relay_secret)
         # Python hands the GIL to a waiting thread only every switch interval (5 ms by
         # default). While the sim thread draws other tabs, a slider's callback thread and
         # viser's sending thread wait that long for each hand-over; 0.5 ms keeps a change's
         # path short at a small cost in switches.
         sys.setswitchinterval(SWITCH_INTERVAL)
-        for k, lesson in enumerate(self.lessons):
-            port = self.viser_port + k
+        for lesson in self.lessons:
             with contextlib.redirect_stdout(io.StringIO()):  # viser prints a URL box regardless
                 server = viser.ViserServer(
-                    host=self.host, port=port, label=lesson.title, verbose=False
+                    host="127.0.0.1", port=0, label=lesson.title, verbose=False
                 )
-            if server.get_port() != port:  # lost a race for the port after our check
-                server.stop()
-                self.stop()
-                raise PortInUseError(port, f"viewer of lesson '{lesson.id}'", "--viser-port")
             server.gui.configure_theme(show_share_button=False)
             server.scene.configure_environment_map(None)
-            server.on_client_connect(functools.partial(self._connect, lesson))
+            server.on_client_connect(functools.partial(self._connect, lesson, server))
             server.on_client_disconnect(functools.partial(self._disconnect, lesson))
             self.servers[lesson.id] = server
         self._thread = threading.Thread(target=self._loop, name="wmr-lab-sim", daemon=True)
         self._thread.start()
 
-    def _connect(self, lesson: Lesson, client: Any) -> None:
+    def _connect(self, lesson: Lesson, server: Any, client: Any) -> None:
+        role = door.role_of(server, client.client_id)
+        if role is None:  # cannot happen behind the door; refuse to build anything for it
+            log.warning("client %s of %s came without the relay's key", client.client_id, lesson.id)
+            return
         try:
-            session = Session(self, lesson, client)
+            session = Session(self, lesson, client, role=role)
         except Exception:
             log.exception("could not open lesson %s for client %s", lesson.id, client.client_id)
             return
@@ -635,6 +650,7 @@ class Lab:
             self._busy *= k / (k - 1)
 
     def stop(self) -> None:
+        door.unregister(self.relay_secret)
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=1.0)

@@ -1,0 +1,289 @@
+"""The one port and its door, against a real lab served by uvicorn on loopback.
+
+* every internal viser port refuses a direct connection (no relay key: 403 before any
+  websocket exists), and the pinned hook still meets viser's own ``serve`` call;
+* the relay is the door: a foreign Origin is refused, a big message or a flood closes the
+  connection, too many viewers from one address are refused, and a well-behaved viewer gets
+  the lesson's scene;
+* network mode: without the class link or the token a visitor gets no viewer; a student's
+  websocket gets a session that cannot present; the instructor's (login cookie) can.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import inspect
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import msgspec
+import pytest
+import websockets
+import websockets.asyncio.client as ws_client
+
+from wmr_lab.lab import registry
+from wmr_lab.serve import door
+from wmr_lab.serve.live import Lab
+from wmr_lab.serve.relay import RelaySettings
+from wmr_lab.serve.web import create_app
+from wmr_lab.tools.client import camera_message
+
+LESSON = "icr"
+
+
+class Served:
+    def __init__(self, lab: Lab, app: Any, server: Any, thread: threading.Thread, port: int):
+        self.lab, self.app, self.server, self.thread, self.port = lab, app, server, thread, port
+
+    def ws_url(self, lesson_id: str = LESSON) -> str:
+        return f"ws://127.0.0.1:{self.port}/lessons/{lesson_id}"
+
+
+def _serve(ports: Any, **app_kwargs: Any) -> Served:
+    import uvicorn
+
+    port = ports.free()
+    lab = Lab(lessons=[registry.get(LESSON)], base_url=f"http://127.0.0.1:{port}")
+    app = create_app(lab, **app_kwargs)
+    config = uvicorn.Config(
+        app, host="127.0.0.1", port=port, log_level="warning", ws_max_size=1 << 20
+    )
+    server = uvicorn.Server(config)
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not server.started:
+        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
+        time.sleep(0.02)
+    return Served(lab, app, server, thread, port)
+
+
+@pytest.fixture(scope="module")
+def served(ports: Any) -> Iterator[Served]:
+    s = _serve(ports, relay_settings=RelaySettings(max_rate=50.0, burst=100.0, max_sessions=3))
+    yield s
+    s.server.should_exit = True
+    s.thread.join(10)
+
+
+def _run(coro: Any) -> Any:
+    return asyncio.run(coro)
+
+
+SUBPROTOCOL = [websockets.Subprotocol(f"viser-v{__import__('viser').__version__}")]
+
+
+async def _open(url: str, **kwargs: Any) -> ws_client.ClientConnection:
+    return await ws_client.connect(
+        url, subprotocols=SUBPROTOCOL, proxy=None, max_size=None, open_timeout=15, **kwargs
+    )
+
+
+async def _first_frames(ws: ws_client.ClientConnection, n: int = 3) -> int:
+    await ws.send(msgspec.msgpack.encode(camera_message()))
+    got = 0
+    while got < n:
+        await asyncio.wait_for(ws.recv(), 15)
+        got += 1
+    return got
+
+
+def _sessions(lab: Lab) -> list[Any]:
+    return lab.sessions_of(LESSON)
+
+
+def _wait(pred: Any, timeout: float = 15.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if pred():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+# --- the internal ports ----------------------------------------------------------------------
+def test_the_hook_still_meets_vipers_serve_call() -> None:
+    """Pinned to viser 1.1.1: its websocket server is started with ``serve(ws_handler, ...,
+    process_request=..., max_size=...)`` from ``WebsockServer._background_worker``."""
+    from viser.infra import _infra
+
+    source = inspect.getsource(_infra.WebsockServer._background_worker)
+    assert "websockets.asyncio.server.serve(" in source and "ws_handler" in source
+    assert "process_request=" in source and "max_size=" in source
+
+
+def test_internal_ports_refuse_direct_connections(served: Served) -> None:
+    assert door.applied >= 1
+    port = served.lab.internal_port(LESSON)
+    before = len(_sessions(served.lab))
+
+    async def attempt(headers: dict[str, str] | None) -> int:
+        try:
+            ws = await _open(f"ws://127.0.0.1:{port}/", additional_headers=headers)
+        except websockets.exceptions.InvalidStatus as exc:
+            return exc.response.status_code
+        await ws.close()
+        return 101
+
+    assert _run(attempt(None)) == 403
+    assert _run(attempt({door.RELAY_HEADER: "a-guess"})) == 403
+    assert _run(attempt({"Origin": f"http://127.0.0.1:{served.port}"})) == 403
+    import urllib.error
+    import urllib.request
+
+    with pytest.raises(urllib.error.HTTPError) as err:  # not even the page
+        urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=5)
+    assert err.value.code == 403
+    assert len(_sessions(served.lab)) == before, "a refused connection made a session"
+    # the positive control: with the lab's key the same port answers
+    assert _run(attempt({door.RELAY_HEADER: served.lab.relay_secret})) == 101
+
+
+# --- the relay -------------------------------------------------------------------------------
+def test_a_viewer_through_the_relay_gets_the_lesson(served: Served) -> None:
+    async def go() -> int:
+        ws = await _open(served.ws_url(), origin=f"http://127.0.0.1:{served.port}")  # type: ignore[arg-type]
+        try:
+            n = await _first_frames(ws)
+            assert _wait(lambda: len(_sessions(served.lab)) >= 1)
+            return n
+        finally:
+            await ws.close()
+
+    assert _run(go()) == 3
+    assert all(s.role == "local" and s.can_present for s in _sessions(served.lab))
+
+
+def test_a_foreign_origin_websocket_is_refused(served: Served) -> None:
+    async def go() -> str:
+        try:
+            ws = await _open(served.ws_url(), origin="http://evil.example")  # type: ignore[arg-type]
+        except websockets.exceptions.InvalidStatus as exc:
+            return f"status {exc.response.status_code}"
+        try:
+            await asyncio.wait_for(ws.recv(), 5)
+        except websockets.exceptions.ConnectionClosed as exc:
+            return f"closed {exc.rcvd.code if exc.rcvd else None}"
+        return "open"
+
+    assert _run(go()) in ("status 403", "closed 1008")
+
+
+def test_big_messages_and_floods_close_the_connection(served: Served) -> None:
+    async def big() -> int | None:
+        ws = await _open(served.ws_url())
+        await ws.send(b"x" * (2 << 20))
+        try:
+            while True:
+                await asyncio.wait_for(ws.recv(), 10)
+        except websockets.exceptions.ConnectionClosed as exc:
+            return exc.rcvd.code if exc.rcvd else None
+
+    assert _run(big()) == 1009
+
+    async def flood() -> int | None:
+        ws = await _open(served.ws_url())
+        await ws.send(msgspec.msgpack.encode(camera_message()))
+        try:
+            for _ in range(2000):
+                await ws.send(msgspec.msgpack.encode(camera_message()))
+            while True:
+                await asyncio.wait_for(ws.recv(), 10)
+        except websockets.exceptions.ConnectionClosed as exc:
+            return exc.rcvd.code if exc.rcvd else None
+
+    assert _run(flood()) == 1008
+
+
+def test_too_many_viewers_from_one_address_are_refused(served: Served) -> None:
+    assert _wait(lambda: not _sessions(served.lab)), "the earlier tests' viewers did not leave"
+    time.sleep(0.5)  # and their relays have counted them out
+
+    async def go() -> list[str]:
+        opened, results = [], []
+        try:
+            for _ in range(5):
+                try:
+                    ws = await _open(served.ws_url())
+                except websockets.exceptions.InvalidStatus as exc:
+                    results.append(f"refused {exc.response.status_code}")
+                    continue
+                opened.append(ws)
+                results.append("open")
+        finally:
+            for ws in opened:
+                await ws.close()
+        return results
+
+    results = _run(go())  # the fixture's cap is 3 viewers per address
+    assert results == ["open"] * 3 + ["refused 403"] * 2, results
+
+
+# --- network mode ----------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def network(ports: Any) -> Iterator[Served]:
+    s = _serve(ports, token="tok-door", join_code="join-door")
+    yield s
+    s.server.should_exit = True
+    s.thread.join(10)
+
+
+def _cookie(served: Served, path: str) -> str:
+    import http.client
+
+    conn = http.client.HTTPConnection("127.0.0.1", served.port, timeout=5)
+    conn.request("GET", path)
+    resp = conn.getresponse()
+    assert resp.status == 303, resp.status
+    cookies = [v.split(";", 1)[0] for k, v in resp.getheaders() if k.lower() == "set-cookie"]
+    return "; ".join(cookies)
+
+
+def test_network_viewers_need_the_class_link(network: Served) -> None:
+    import urllib.error
+    import urllib.request
+
+    with pytest.raises(urllib.error.HTTPError) as err:
+        urllib.request.urlopen(f"http://127.0.0.1:{network.port}/lessons/{LESSON}/", timeout=5)
+    assert err.value.code == 403 and b"class link" in err.value.read()
+
+    async def bare() -> str:
+        try:
+            ws = await _open(network.ws_url())
+            await asyncio.wait_for(ws.recv(), 5)
+        except websockets.exceptions.InvalidStatus as exc:
+            return f"status {exc.response.status_code}"
+        except websockets.exceptions.ConnectionClosed as exc:
+            return f"closed {exc.rcvd.code if exc.rcvd else None}"
+        return "open"
+
+    assert _run(bare()) in ("status 403", "closed 1008")
+
+
+def test_a_student_cannot_present_and_the_instructor_can(network: Served) -> None:
+    student = _cookie(network, "/join/join-door")
+    instructor = _cookie(network, "/login?token=tok-door")
+    assert "wmr_role=student" in student and "wmr_role=instructor" in instructor
+
+    async def visit(cookie: str) -> Any:
+        ws = await _open(network.ws_url(), additional_headers={"Cookie": cookie})
+        await _first_frames(ws)
+        return ws
+
+    async def go() -> dict[str, Any]:
+        before = {id(s) for s in _sessions(network.lab)}
+        ws_s = await visit(student)
+        ws_i = await visit(instructor)
+        try:
+            assert _wait(lambda: len({id(s) for s in _sessions(network.lab)} - before) == 2)
+            new = [s for s in _sessions(network.lab) if id(s) not in before]
+            return {s.role: s for s in new}
+        finally:
+            await ws_s.close()
+            await ws_i.close()
+
+    by_role = _run(go())
+    assert set(by_role) == {"student", "instructor"}
+    assert not by_role["student"].can_present and by_role["instructor"].can_present

@@ -1,0 +1,400 @@
+"""One port: the lab's FastAPI app serves each lesson's viewer page and relays its websocket.
+
+* ``GET /lessons/{id}/`` is viser's own client page (the one file its wheel ships);
+* its client opens the websocket at ``/lessons/{id}`` (the page's path without the trailing
+  slash), which this module relays to that lesson's internal viser server on 127.0.0.1 (an
+  OS-assigned port, behind :mod:`wmr_lab.serve.door`).
+
+The relay is the door, so it applies the HTTP side's rules to the opening handshake (Origin,
+Sec-Fetch-Site, Host, and in network mode a class or instructor cookie), caps each message
+(``max_message``; viser's client sends small ones) and each connection's message rate
+(``max_rate`` per second over a burst of ``burst``; a connection that goes over is closed), and
+caps the connections from one client address (``max_sessions``). Each upstream connection
+carries the role of its browser (``local``, ``student`` or ``instructor``), so the lab knows
+which tabs may present.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fastapi import APIRouter, Request, WebSocket
+from fastapi.responses import HTMLResponse, RedirectResponse, Response
+from starlette.websockets import WebSocketDisconnect
+
+from wmr_lab.serve import door
+
+log = logging.getLogger("wmr_lab.relay")
+
+
+@dataclass
+class RelaySettings:
+    """The door's limits (defaults: ample for a real browser, tight for a flood)."""
+
+    max_message: int = 1 << 20  # bytes per websocket message from a browser
+    max_rate: float = 200.0  # messages per second per connection, sustained
+    burst: float = 400.0  # messages a connection may send at once before the rate applies
+    max_sessions: int = 24  # open viewer connections per client address
+
+
+def viewer_page() -> bytes:
+    """viser's client page (one self-contained HTML file in the viser wheel)."""
+    import viser
+
+    return (Path(viser.__file__).parent / "client" / "build" / "index.html").read_bytes()
+
+
+class _Bucket:
+    """A token bucket: ``take()`` is False once a connection sends faster than its rate."""
+
+    def __init__(self, rate: float, burst: float) -> None:
+        self.rate, self.burst = rate, burst
+        self.tokens, self.t = burst, time.monotonic()
+
+    def take(self) -> bool:
+        now = time.monotonic()
+        self.tokens = min(self.burst, self.tokens + (now - self.t) * self.rate)
+        self.t = now
+        if self.tokens < 1.0:
+            return False
+        self.tokens -= 1.0
+        return True
+
+
+def make_relay_router(lab: Any, admit: Any, settings: RelaySettings | None = None) -> APIRouter:
+    """The viewer routes. ``admit(request_or_websocket) -> (role | None, reason)`` decides who
+    gets in (the guard's Origin/Host/cookie rules); ``lab`` is the running :class:`Lab`."""
+    settings = settings or RelaySettings()
+    router = APIRouter()
+    page = viewer_page()
+    open_by_address: dict[str, int] = {}
+
+    def known(lesson_id: str) -> bool:
+        return lesson_id in lab.servers
+
+    @router.get("/lessons/{lesson_id}/", include_in_schema=False)
+    def viewer(lesson_id: str, request: Request) -> Response:
+        if not known(lesson_id):
+            return Response(f"no lesson {lesson_id!r}\n", 404, media_type="text/plain")
+        role, reason = admit(request)
+        if role is None:
+            return Response(reason, 403, media_type="text/plain")
+        return HTMLResponse(page, headers={"Cache-Control": "no-store"})
+
+    @router.get("/lessons/{lesson_id}", include_in_schema=False)
+    def viewer_slash(lesson_id: str, request: Request) -> Response:
+        query = f"?{request.url.query}" if request.url.query else ""
+        return RedirectResponse(f"/lessons/{lesson_id}/{query}", status_code=308)
+
+    @router.websocket("/lessons/{lesson_id}")
+    async def relay(websocket: WebSocket, lesson_id: str) -> None:
+        if not known(lesson_id):
+            await websocket.close(code=1008, reason="no such lesson")
+            return
+        role, reason = admit(websocket)
+        if role is None:
+            await websocket.close(code=1008, reason=reason[:120])
+            return
+        address = websocket.client.host if websocket.client else "?"
+        if open_by_address.get(address, 0) >= settings.max_sessions:
+            await websocket.close(code=1013, reason="too many viewers from this address")
+            return
+        offered = websocket.headers.get("sec-websocket-protocol", "")
+        subprotocol = next(
+            (p.strip() for p in offered.split(",") if p.strip().startswith("viser-v")), None
+        )
+        open_by_address[address] = open_by_address.get(address, 0) + 1
+        try:
+            await _pump(websocket, lab, lesson_id, role, subprotocol, settings)
+        finally:
+            left = open_by_address.get(address, 1) - 1
+            if left:
+                open_by_address[address] = left
+            else:
+                open_by_address.pop(address, None)
+
+    return router
+
+
+async def _pump(
+    websocket: WebSocket,
+    lab: Any,
+    lesson_id: str,
+    role: str,
+    subprotocol: str | None,
+    settings: RelaySettings,
+) -> None:
+    import websockets.asyncio.client as ws_client
+    import websockets.exceptions as ws_exc
+
+    url = f"ws://127.0.0.1:{lab.internal_port(lesson_id)}/"
+    try:
+        upstream = await ws_client.connect(
+            url,
+            subprotocols=[subprotocol] if subprotocol else None,  # type: ignore[list-item]
+            additional_headers={door.RELAY_HEADER: lab.relay_secret, door.ROLE_HEADER: role},
+            max_size=None,  # the lab's own scene messages can be large
+            compression=None,
+            ping_interval=None,
+            open_timeout=10,
+            proxy=None,
+        )
+    except (OSError, ws_exc.WebSocketException, asyncio.TimeoutError):
+        log.warning("relay: the viewer of %s did not answer", lesson_id)
+        await websocket.close(code=1011, reason="the lesson's viewer is not running")
+        return
+    await websocket.accept(subprotocol=subprotocol)
+    bucket = _Bucket(settings.max_rate, settings.burst)
+
+    async def down_to_up() -> None:
+        while True:
+            message = await websocket.receive()
+            if message["type"] == "websocket.disconnect":
+                return
+            data = message.get("bytes")
+            if data is None:
+                text = message.get("text")
+                data = text.encode() if text is not None else b""
+            if len(data) > settings.max_message:
+                await websocket.close(code=1009, reason="message too big")
+                return
+            if not bucket.take():
+                await websocket.close(code=1008, reason="too many messages")
+                return
+            await upstream.send(data)
+
+    async def up_to_down() -> None:
+        async for data in upstream:
+            if isinstance(data, str):
+                await websocket.send_text(data)
+            else:
+                await websocket.send_bytes(data)
+
+    tasks = [asyncio.create_task(down_to_up()), asyncio.create_task(up_to_down())]
+    try:
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+    except (WebSocketDisconnect, ws_exc.ConnectionClosed):
+        pass
+    finally:
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(BaseException):
+                await task
+        with contextlib.suppress(Exception):
+            await upstream.close()
+        with contextlib.suppress(Exception):
+            await websocket.close()
+
+
+def same_origin_problem(headers: list[tuple[bytes, bytes]], allowed_hosts: set[str] | None) -> str:
+    """Why a browser request or websocket handshake is refused ("" when it is not): a Host that
+    is not the lab's, more than one Host or Origin header, an Origin other than the lab's own,
+    or a request its browser marks cross-site."""
+    values: dict[str, list[str]] = {}
+    for key, value in headers:
+        values.setdefault(key.decode("latin-1").lower(), []).append(value.decode("latin-1"))
+    hosts, origins = values.get("host", []), values.get("origin", [])
+    if len(hosts) > 1 or len(origins) > 1:
+        return "more than one Host or Origin header"
+    host = hosts[0].lower() if hosts else ""
+    if allowed_hosts is not None and host not in allowed_hosts:
+        return f"host {host!r} is not this lab's address"
+    if origins:
+        from urllib.parse import urlsplit
+
+        if origins[0] == "null" or urlsplit(origins[0]).netloc.lower() != host:
+            return f"cross-origin request from {origins[0]!r} refused"
+    if any(v.strip().lower() == "cross-site" for v in values.get("sec-fetch-site", [])):
+        return "cross-site request refused"
+    return ""
+
+
+# --- network mode: two kinds of browser ------------------------------------------------------
+ROLE_COOKIE = "wmr_role"
+XSRF_COOKIE = "wmr_xsrf"
+ASK_PAGE = """<!doctype html><meta charset="utf-8"><title>WMR Lab</title>
+<body style="font-family: sans-serif; max-width: 40em; margin: 4em auto">
+<h1>WMR Lab</h1><p>This lab is served to a class. Open the <b>class link</b> your instructor
+gave you (it ends in <code>/join/…</code>). Instructors: open the login link the lab printed when
+it started.</p></body>"""
+
+
+class Roles:
+    """Who a browser is in network mode, from a signed cookie.
+
+    * a **student** opened the class link ``/join/CODE``: the lab sets ``wmr_role=student…``;
+    * the **instructor** opened ``/login?token=TOKEN`` once: ``wmr_role=instructor…`` and an
+      ``wmr_xsrf`` cookie that the page must echo in ``X-XSRF-Token`` for HTTP writes (double
+      submit, as Jupyter does);
+    * anyone else gets a page that asks for the class link: no viewer, no API reads.
+
+    The HTTP token (``Authorization: Bearer``, ``X-WMR-Token``, ``?token=``) keeps working for
+    scripts. In loopback mode (``network=False``) every browser is ``local``: no login, no code.
+    """
+
+    def __init__(self, network: bool, token: str | None, join_code: str | None) -> None:
+        import secrets
+
+        self.network = network
+        self.token = token
+        self.join_code = join_code
+        self._key = secrets.token_bytes(32)
+        self.xsrf = secrets.token_urlsafe(24)
+
+    def sign(self, role: str) -> str:
+        import hashlib
+        import hmac
+
+        mac = hmac.new(self._key, role.encode(), hashlib.sha256).hexdigest()[:32]
+        return f"{role}.{mac}"
+
+    def role_of_cookie(self, value: str | None) -> str | None:
+        import hmac
+
+        if not value or "." not in value:
+            return None
+        role = value.split(".", 1)[0]
+        if role in ("student", "instructor") and hmac.compare_digest(value, self.sign(role)):
+            return role
+        return None
+
+    def role(self, cookies: dict[str, str], query_token: str | None) -> str | None:
+        if not self.network:
+            return "local"
+        if query_token and self.token and _same(query_token, self.token):
+            return "instructor"
+        return self.role_of_cookie(cookies.get(ROLE_COOKIE))
+
+
+def _same(a: str, b: str) -> bool:
+    import hmac
+
+    return hmac.compare_digest(a.encode(), b.encode())
+
+
+def _cookies(headers: list[tuple[bytes, bytes]]) -> dict[str, str]:
+    from http.cookies import SimpleCookie
+
+    out: dict[str, str] = {}
+    for key, value in headers:
+        if key.lower() == b"cookie":
+            jar: SimpleCookie = SimpleCookie()
+            try:
+                jar.load(value.decode("latin-1"))
+            except Exception:  # a malformed cookie header is no cookie
+                continue
+            out.update({k: m.value for k, m in jar.items()})
+    return out
+
+
+class NetworkGate:
+    """ASGI middleware in front of everything (network mode only): a browser without a class or
+    instructor cookie, or the token, gets the ask-for-the-class-link page (403); an instructor's
+    cookie plus the matching ``X-XSRF-Token`` header counts as the token for HTTP writes."""
+
+    OPEN = ("/join/", "/login", "/favicon.ico")
+
+    def __init__(self, app: Any, roles: Roles) -> None:
+        self.app = app
+        self.roles = roles
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        if scope["type"] != "http" or not self.roles.network:
+            await self.app(scope, receive, send)
+            return
+        path: str = scope.get("path", "")
+        if path.startswith(self.OPEN):
+            await self.app(scope, receive, send)
+            return
+        from urllib.parse import parse_qs
+
+        headers = scope["headers"]
+        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
+        token = (query.get("token") or [None])[0]
+        has_token = any(
+            k.lower() in (b"authorization", b"x-wmr-token") for k, _ in headers
+        ) or bool(token)
+        role = self.roles.role(_cookies(headers), token)
+        if role is None and not has_token:
+            if path.startswith("/api/"):  # a script: say what it lacks, as the guard does
+                status, kind = 401, b"application/json"
+                body = (
+                    b'{"detail": "this lab is on the network: requests need its token '
+                    b'(or a browser the class link)"}'
+                )
+            else:
+                status, kind, body = 403, b"text/html; charset=utf-8", ASK_PAGE.encode()
+            await send(
+                {
+                    "type": "http.response.start",
+                    "status": status,
+                    "headers": [
+                        (b"content-type", kind),
+                        (b"content-length", str(len(body)).encode()),
+                    ],
+                }
+            )
+            await send({"type": "http.response.body", "body": body})
+            return
+        if role == "instructor" and self.roles.token:
+            xsrf = next((v for k, v in headers if k.lower() == b"x-xsrf-token"), None)
+            cookie = _cookies(headers).get(XSRF_COOKIE)
+            if (
+                xsrf
+                and cookie
+                and _same(xsrf.decode("latin-1"), cookie)
+                and _same(cookie, self.roles.xsrf)
+            ):
+                scope = dict(scope)
+                scope["headers"] = [*headers, (b"x-wmr-token", self.roles.token.encode())]
+        await self.app(scope, receive, send)
+
+
+def make_role_router(roles: Roles) -> APIRouter:
+    """``/join/CODE`` (the class link) and ``/login?token=…`` (the instructor, once)."""
+    router = APIRouter(include_in_schema=False)
+
+    def cookie_kwargs() -> dict[str, Any]:
+        return {"httponly": True, "samesite": "strict", "max_age": 12 * 3600}
+
+    @router.get("/join/{code}")
+    def join(code: str) -> Response:
+        if not roles.network or not roles.join_code or not _same(code, roles.join_code):
+            return HTMLResponse(ASK_PAGE, 403)
+        out = RedirectResponse("/", status_code=303)
+        out.set_cookie(ROLE_COOKIE, roles.sign("student"), **cookie_kwargs())
+        return out
+
+    @router.get("/login")
+    def login(token: str = "") -> Response:
+        if not roles.network or not roles.token or not _same(token, roles.token):
+            return HTMLResponse(ASK_PAGE, 403)
+        out = RedirectResponse("/", status_code=303)  # the token leaves the address bar
+        out.set_cookie(ROLE_COOKIE, roles.sign("instructor"), **cookie_kwargs())
+        out.set_cookie(XSRF_COOKIE, roles.xsrf, samesite="strict", max_age=12 * 3600)
+        return out
+
+    return router
+
+
+def make_admit(roles: Roles, allowed_hosts: set[str] | None) -> Any:
+    """``admit(request_or_websocket) -> (role | None, reason)`` for the viewer routes."""
+
+    def admit(conn: Any) -> tuple[str | None, str]:
+        headers = conn.scope["headers"]
+        problem = same_origin_problem(headers, allowed_hosts)
+        if problem:
+            return None, problem
+        role = roles.role(_cookies(headers), conn.query_params.get("token"))
+        if role is None:
+            return None, "open the class link your instructor gave you (…/join/…)"
+        return role, ""
+
+    return admit
