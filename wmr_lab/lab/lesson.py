@@ -125,8 +125,8 @@ class Param:
             )
         try:
             v = float(value)
-        except OverflowError:  # an integer too large for a float
-            v = math.copysign(math.inf, value)
+        except OverflowError:  # an integer too large for a float (copysign would overflow too)
+            v = math.inf if value > 0 else -math.inf
         if not math.isfinite(v):
             raise ParamError(
                 self.name,

@@ -19,6 +19,7 @@ import io
 import json
 import math
 import threading
+import time
 from collections.abc import Mapping
 from typing import Any, NoReturn
 
@@ -121,6 +122,8 @@ class LessonRun:
     """
 
     MAX_STEPS_PER_FRAME = 2000
+    ADVANCE_CHUNK_SECONDS = 0.01  # work per lock hold in advance() [s]
+    ADVANCE_YIELD_SECONDS = 0.0002  # pause between two chunks [s], for a waiting thread
 
     def __init__(
         self,
@@ -336,13 +339,32 @@ class LessonRun:
         raise SimulationError(self._error) from exc
 
     def advance(self, seconds: float) -> None:
-        """Advance simulated time by ``seconds`` (whole steps of the lesson's dt)."""
+        """Advance simulated time by ``seconds`` (whole steps of the lesson's dt).
+
+        The steps run in chunks of at most ``ADVANCE_CHUNK_SECONDS`` of work, each under the
+        lock, released in between: a long advance does not starve the sim loop or the viewers.
+        The result is that of stepping one by one; a reset (or restart) by another thread while
+        the advance runs ends it there."""
         if not (isinstance(seconds, int | float) and math.isfinite(seconds) and seconds >= 0):
             raise ValueError(f"seconds must be a finite number >= 0; got {seconds!r}")
         n = round(seconds / self.lesson.dt)
-        with self.lock:
-            for _ in range(n):
-                self.step_once()
+        done = 0
+        history: History | None = None
+        while done < n:
+            # one chunk of at most ADVANCE_CHUNK_SECONDS of work under the lock, then the lock
+            # is released so the sim loop, a viewer or the HTTP API can take it in between
+            with self.lock:
+                if history is not None and self._history is not history:
+                    return  # reset, restarted or adopted between chunks: that ends the advance
+                history = self._history
+                deadline = time.perf_counter() + self.ADVANCE_CHUNK_SECONDS
+                while done < n:
+                    self.step_once()
+                    done += 1
+                    if done % 8 == 0 and time.perf_counter() >= deadline:
+                        break
+            if done < n:
+                time.sleep(self.ADVANCE_YIELD_SECONDS)  # let a waiting thread have the lock
 
     def advance_frame(self, wall_dt: float) -> int:
         """Feed one frame's wall time (scaled by ``speed``); returns the number of steps run."""

@@ -8,6 +8,7 @@ its range, and changes nothing. Only named validation failures are 4xx.
 
 from __future__ import annotations
 
+import asyncio
 import threading
 from typing import Annotated, Any
 
@@ -21,6 +22,8 @@ from wmr_lab.lab.lesson import ParamError
 from wmr_lab.lab.runner import SimulationError
 from wmr_lab.physics._validate import finite_or_none
 from wmr_lab.physics.errors import BusyError
+
+WAIT_POLL = 0.05  # s: how often a pending /next/wait looks for Next or a shutdown
 
 
 class SpeedBody(BaseModel):
@@ -101,8 +104,13 @@ class DemoRunner:
             self.stop(lesson_id)
 
 
-def make_router(classroom: Classroom, runner: DemoRunner) -> APIRouter:
+def make_router(
+    classroom: Classroom, runner: DemoRunner, shutting_down: threading.Event | None = None
+) -> APIRouter:
+    """The routes; ``shutting_down``, once set, makes pending long-polls answer 503."""
     router = APIRouter(prefix="/api")
+    if shutting_down is None:
+        shutting_down = threading.Event()
 
     def cs_of(lesson_id: str) -> ClassSession:
         if lesson_id not in classroom:
@@ -155,10 +163,11 @@ def make_router(classroom: Classroom, runner: DemoRunner) -> APIRouter:
 
     @router.post("/lessons/{lesson_id}/reset")
     def reset(lesson_id: str) -> dict[str, Any]:
-        """Parameters and state back to the defaults; paused."""
+        """Parameters, state and playback speed (1×) back to the defaults; paused. (The same
+        as the viewer's Reset, which also restores 1×.)"""
         cs = cs_of(lesson_id)
         with cs.run.lock:
-            cs.run.reset()
+            cs.run.reset(speed=1.0)
             cs.run.pause()
         return state_of(cs)
 
@@ -241,13 +250,25 @@ def make_router(classroom: Classroom, runner: DemoRunner) -> APIRouter:
         return state_of(cs)
 
     @router.post("/lessons/{lesson_id}/next/wait")
-    def wait_next(lesson_id: str, body: WaitBody) -> dict[str, bool]:
-        """Wait (up to ``timeout`` s) for the presenter's "Next"; used by ``wmr-lab demo``."""
+    async def wait_next(lesson_id: str, body: WaitBody) -> dict[str, bool]:
+        """Wait (up to ``timeout`` s) for the presenter's "Next"; used by ``wmr-lab demo``.
+
+        A lab shutting down answers a pending wait with 503 at once. (Async and polling: a
+        waiting request holds no worker thread, so it can neither starve the other routes nor
+        keep the process alive after the server stopped.)"""
         cs = cs_of(lesson_id)
-        got = cs.next_event.wait(body.timeout)
-        if got:
-            cs.next_event.clear()
-        return {"next": got}
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + body.timeout
+        while True:
+            if cs.next_event.is_set():
+                cs.next_event.clear()
+                return {"next": True}
+            if shutting_down.is_set():
+                raise HTTPException(503, "the lab is shutting down; no Next will come")
+            left = deadline - loop.time()
+            if left <= 0:
+                return {"next": False}
+            await asyncio.sleep(min(WAIT_POLL, left))
 
     @router.get("/demos")
     def list_demos() -> list[dict[str, Any]]:

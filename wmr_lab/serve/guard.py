@@ -9,6 +9,11 @@
 * **Token**: when the lab is bound to a network address it has an access token; every
   state-changing request must carry it (``Authorization: Bearer TOKEN``, ``X-WMR-Token`` or
   ``?token=``) or is refused with 401.
+* **One of each**: a request with two ``Host``, ``Origin`` or ``Sec-Fetch-Site`` headers is
+  refused with 403 (which one counts would differ between layers); ``Sec-Fetch-Site`` is
+  compared case-insensitively.
+* **Text**: a JSON body holding a lone UTF-16 surrogate (``"\\ud800"``, in a key or a string) is
+  refused with 422 naming the parameter: it is no character and could not be sent back.
 * **Size and rate**: bodies over ``max_body`` bytes get 413; more than ``rate`` state-changing
   requests per second from one client (burst ``burst``) get 429.
 """
@@ -17,6 +22,7 @@ from __future__ import annotations
 
 import hmac
 import json
+import re
 import threading
 import time
 from collections.abc import Iterable
@@ -24,6 +30,58 @@ from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+# headers a request may carry once: two Origin (or Host) headers are refused with 403
+SINGLE_HEADERS = frozenset({"host", "origin", "sec-fetch-site"})
+_SURROGATE_ESCAPE = re.compile(rb"\\u[dD][89a-fA-F]")
+
+
+def _first_surrogate(text: str) -> str | None:
+    for ch in text:
+        if "\ud800" <= ch <= "\udfff":
+            return ch
+    return None
+
+
+def lone_surrogate_in_json(body: bytes) -> str | None:
+    """A message naming where a JSON body holds a lone UTF-16 surrogate (``"\\ud800"``, which
+    is no character and cannot be stored, shown or sent back), or None.
+
+    Bodies that are not JSON are left to the route (which answers them with its own 4xx)."""
+    if not _SURROGATE_ESCAPE.search(body):
+        return None  # raw UTF-8 cannot carry a surrogate: only a \\u escape can
+    try:
+        data = json.loads(body)
+    except (ValueError, RecursionError):
+        return None
+
+    def where(value: Any, name: str | None) -> str | None:
+        if isinstance(value, str):
+            ch = _first_surrogate(value)
+            if ch is not None:
+                what = "the body" if name is None else f"the value of {name!r}"
+                return f"{what} holds a lone UTF-16 surrogate ({ch!r}), which is not a character"
+        elif isinstance(value, dict):
+            for key, item in value.items():
+                ch = _first_surrogate(key)
+                if ch is not None:
+                    return (
+                        f"parameter {key!r}: the name holds a lone UTF-16 surrogate ({ch!r}), "
+                        "which is not a character"
+                    )
+                found = where(item, key if name is None else name)
+                if found is not None:
+                    return found
+        elif isinstance(value, list):
+            for item in value:
+                found = where(item, name)
+                if found is not None:
+                    return found
+        return None
+
+    try:
+        return where(data, None)
+    except RecursionError:
+        return "the JSON body is nested too deeply"
 
 
 class Guard:
@@ -77,7 +135,14 @@ class Guard:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
-        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
+        headers: dict[str, str] = {}
+        for k, v in scope["headers"]:
+            name = k.decode("latin-1").lower()
+            if name in headers and name in SINGLE_HEADERS:
+                # which one would count is up to each layer: refuse instead of guessing
+                await self._deny(send, 403, f"more than one {name!r} header; refused")
+                return
+            headers[name] = v.decode("latin-1")
         host = headers.get("host", "").lower()
         if self.allowed_hosts is not None and host not in self.allowed_hosts:
             await self._deny(send, 403, f"host {host!r} is not this lab's address")
@@ -90,7 +155,7 @@ class Guard:
                 if origin == "null" or netloc != host:
                     await self._deny(send, 403, f"cross-origin request from {origin!r} refused")
                     return
-            if headers.get("sec-fetch-site") == "cross-site":
+            if headers.get("sec-fetch-site", "").strip().lower() == "cross-site":
                 await self._deny(send, 403, "cross-site request refused")
                 return
             if self.token is not None and not self._has_token(scope, headers):
@@ -128,6 +193,11 @@ class Guard:
             if not message.get("more_body", False):
                 break
         body = b"".join(chunks)
+        if method not in SAFE_METHODS and body:
+            problem = lone_surrogate_in_json(body)
+            if problem is not None:
+                await self._deny(send, 422, problem)
+                return
         sent = False
 
         async def replay() -> Any:

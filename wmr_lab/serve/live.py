@@ -34,6 +34,7 @@ from wmr_lab.lab.lesson import Lesson, Param, Task
 from wmr_lab.lab.runner import LIVE_RECORD_DT, LessonRun
 from wmr_lab.physics.errors import LabError, ParamError, SimulationError
 from wmr_lab.serve import door
+from wmr_lab.serve.text import caption_markdown
 from wmr_lab.view.context import ViewContext
 
 log = logging.getLogger("wmr_lab.serve.live")
@@ -427,7 +428,7 @@ class Session:
             self._sync_inputs()
         if self.cs.version != self._cs_version:
             self._cs_version = self.cs.version
-            self.caption_md.content = f"> **Class:** {self.cs.caption}" if self.cs.caption else ""
+            self.caption_md.content = caption_markdown(self.cs.caption)  # plain text, never HTML
             self._drawn_version = -1
         show_caption = bool(self.following and self.cs.caption)
         if self.caption_md.visible != show_caption:

@@ -1,0 +1,42 @@
+"""Untrusted text shown inside markdown (the class caption): plain text, never markup.
+
+viser renders a markdown handle's content as markdown with raw HTML, so a caption such as
+``<iframe srcdoc="<script>…">`` would run in every following tab. :func:`plain_markdown`
+turns any text into markdown that displays exactly that text: HTML's special characters become
+entities (shown as themselves, never parsed as tags), every other ASCII punctuation character is
+backslash-escaped (no emphasis, links, images, code, headings, tables or autolinks), line breaks
+and other control characters (bidi overrides too; the emoji joiner stays) become spaces, and a lone surrogate becomes U+FFFD.
+"""
+
+from __future__ import annotations
+
+import string
+import unicodedata
+
+__all__ = ["caption_markdown", "plain_markdown"]
+
+_ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;"}
+_PUNCTUATION = frozenset(string.punctuation) - set(_ENTITIES)
+
+
+def _char(ch: str) -> str:
+    if ch in _ENTITIES:
+        return _ENTITIES[ch]
+    if ch in _PUNCTUATION:
+        return "\\" + ch
+    if "\ud800" <= ch <= "\udfff":
+        return "\ufffd"
+    if ch != "\u200d" and unicodedata.category(ch) in ("Cc", "Cf", "Zl", "Zp"):
+        return " "  # line breaks, tabs, bidi overrides and other invisible controls
+    return ch
+
+
+def plain_markdown(text: str) -> str:
+    """Markdown (for viser's markdown handles) that shows ``text`` literally, on one line."""
+    return " ".join("".join(map(_char, text)).split())
+
+
+def caption_markdown(caption: str) -> str:
+    """The class caption as following tabs show it ("" when there is none)."""
+    shown = plain_markdown(caption)
+    return f"> **Class:** {shown}" if shown else ""
