@@ -7,7 +7,6 @@ missing browser or an empty lesson registry cannot pass CI silently.
 from __future__ import annotations
 
 import os
-import socket
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
@@ -15,6 +14,8 @@ from typing import Any
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
+
+from wmr_lab.tools.ports import free_port, free_port_block, port_bindable
 
 # CI runs a fixed set of property-based examples (a run never fails on a lucky draw that the
 # previous run did not see) with no per-example deadline (shared machines are noisy). Locally
@@ -30,36 +31,6 @@ REPO = Path(__file__).resolve().parent.parent
 
 def in_ci() -> bool:
     return os.environ.get("CI", "").strip().lower() == "true"
-
-
-def free_port(host: str = "127.0.0.1") -> int:
-    """A TCP port the OS says is free now (bind port 0, read it, close)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
-
-
-def port_bindable(port: int, host: str = "127.0.0.1") -> bool:
-    """True when ``host:port`` can be bound and listened on right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            s.bind((host, port))
-            s.listen(1)
-        except OSError:
-            return False
-    return True
-
-
-def free_port_block(n: int, host: str = "127.0.0.1", attempts: int = 200) -> int:
-    """The first of ``n`` consecutive free ports (the lab puts lesson k on ``first + k``)."""
-    for _ in range(attempts):
-        first = free_port(host)
-        if first + n > 65535:
-            continue
-        if all(port_bindable(first + k, host) for k in range(n)):
-            return first
-    raise RuntimeError(f"found no block of {n} consecutive free ports on {host}")
 
 
 @pytest.fixture(scope="session")

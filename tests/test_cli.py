@@ -34,15 +34,20 @@ ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 READY_TIMEOUT = 60.0  # a generous bound for a loaded 2-core machine, not a timing assertion
 
 
-def wmr_lab(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+def python(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    """``python *args`` in the repository, run to its end, output captured."""
     return subprocess.run(
-        [sys.executable, "-m", "wmr_lab.cli", *args],
+        [sys.executable, *args],
         cwd=REPO,
         capture_output=True,
         text=True,
         timeout=timeout,
         env=ENV,
     )
+
+
+def wmr_lab(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+    return python("-m", "wmr_lab.cli", *args, timeout=timeout)
 
 
 # --- check ----------------------------------------------------------------------------------
@@ -222,14 +227,7 @@ def test_busy_index_port_is_a_one_line_message(ports) -> None:
     port = ports.free()
     viser_port = ports.block(len(LESSONS))
     with occupied(port):
-        proc = subprocess.run(
-            [sys.executable, "serve.py", "--port", str(port), "--viser-port", str(viser_port)],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-            timeout=60,
-            env=ENV,
-        )
+        proc = python("serve.py", "--port", str(port), "--viser-port", str(viser_port), timeout=60)
     assert_one_line_port_error(proc, port, "--port")
 
 
@@ -238,14 +236,7 @@ def test_busy_viewer_port_is_a_one_line_message(ports) -> None:
     viser_port = ports.block(len(LESSONS))
     busy = viser_port + len(LESSONS) - 1  # the last lesson's viewer port
     with occupied(busy):
-        proc = subprocess.run(
-            [sys.executable, "serve.py", "--port", str(port), "--viser-port", str(viser_port)],
-            cwd=REPO,
-            capture_output=True,
-            text=True,
-            timeout=60,
-            env=ENV,
-        )
+        proc = python("serve.py", "--port", str(port), "--viser-port", str(viser_port), timeout=60)
     assert_one_line_port_error(proc, busy, "--viser-port")
     for k in range(len(LESSONS)):  # the viewers it did start were stopped again
         if viser_port + k != busy:
@@ -253,14 +244,7 @@ def test_busy_viewer_port_is_a_one_line_message(ports) -> None:
 
 
 def test_unknown_default_lesson_exits_2(ports) -> None:
-    proc = subprocess.run(
-        [sys.executable, "serve.py", "--lesson", "nope", "--port", str(ports.free())],
-        cwd=REPO,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        env=ENV,
-    )
+    proc = python("serve.py", "--lesson", "nope", "--port", str(ports.free()), timeout=60)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "'nope'" in proc.stderr and all(i in proc.stderr for i in IDS)
 

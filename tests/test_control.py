@@ -160,27 +160,19 @@ def test_fixed_step_converges_to_continuous_on_slip_plant():
 def test_circle_lost_above_traction_limit_and_tracked_below():
     mb = ModelBasedController(P)
     vmax = math.sqrt(0.5 * 0.2 * 9.81 * 2.0)
-    below = simulate(
-        mb,
-        Circle(speed=0.9 * vmax),
-        "slip",
-        0.2,
-        t_end=8.0,
-        dt=0.05,
-        method="LSODA",
-        rtol=1e-6,
-        atol=1e-8,
-    )
-    above = simulate(
-        mb,
-        Circle(speed=1.1 * vmax),
-        "slip",
-        0.2,
-        t_end=8.0,
-        dt=0.05,
-        method="LSODA",
-        rtol=1e-6,
-        atol=1e-8,
+    below, above = (
+        simulate(
+            mb,
+            Circle(speed=f * vmax),
+            "slip",
+            0.2,
+            t_end=8.0,
+            dt=0.05,
+            method="LSODA",
+            rtol=1e-6,
+            atol=1e-8,
+        )
+        for f in (0.9, 1.1)
     )
     assert np.abs(below.radial).max() < 0.01 and np.abs(below.lambdas).max() < 0.17
     assert np.abs(above.radial).max() > 0.5 and np.abs(above.lambdas).max() == pytest.approx(1.0)

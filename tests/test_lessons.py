@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -88,6 +89,15 @@ def non_default_params(lesson: Lesson) -> dict[str, Any]:
         else:
             out[p.name] = p.default
     return out
+
+
+def initial_states(lesson: Lesson) -> Iterator[tuple[Any, np.ndarray]]:
+    """(params, initial state) at the defaults and at :func:`non_default_params`."""
+    for params in (
+        lesson.defaults(),
+        lesson.make_params({**lesson.defaults(), **non_default_params(lesson)}),
+    ):
+        yield params, np.asarray(lesson.initial(params), dtype=float)
 
 
 def wrapped_abs(d: np.ndarray) -> np.ndarray:
@@ -179,11 +189,7 @@ def test_lesson_declaration(lesson_id: str) -> None:
 @pytest.mark.parametrize("lesson_id", IDS)
 def test_readout_specs_match_readouts(lesson_id: str) -> None:
     lesson = lesson_of(lesson_id)
-    for params in (
-        lesson.defaults(),
-        lesson.make_params({**lesson.defaults(), **non_default_params(lesson)}),
-    ):
-        state = np.asarray(lesson.initial(params), dtype=float)
+    for params, state in initial_states(lesson):
         keys = set(lesson.readouts(state, params))
         assert keys == {r.name for r in lesson.readout_specs}, (
             f"{lesson_id}: readouts() keys {sorted(keys)} != readout_specs "
@@ -262,11 +268,7 @@ def test_step_size_convergence(lesson_id: str) -> None:
 @pytest.mark.parametrize("lesson_id", IDS)
 def test_step_does_not_mutate_state(lesson_id: str) -> None:
     lesson = lesson_of(lesson_id)
-    for params in (
-        lesson.defaults(),
-        lesson.make_params({**lesson.defaults(), **non_default_params(lesson)}),
-    ):
-        state = np.asarray(lesson.initial(params), dtype=float)
+    for params, state in initial_states(lesson):
         for _ in range(25):
             frozen = state.copy()
             frozen.setflags(write=False)

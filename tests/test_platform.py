@@ -291,6 +291,21 @@ def test_high_mu_approaches_ideal_rolling():
     assert errs[1] < 0.2 * errs[0]  # error ~ 1/mu
 
 
+def _reference(y0, tau, c, t_end, t_eval, *, p=P, method="Radau", rtol, atol):
+    """Y of a tight reference run of the platform model (constant torque, analytic Jacobian)."""
+    _, Y = integrate_reference(
+        lambda s: platform_rhs(s, tau, p, c),
+        y0,
+        t_end,
+        t_eval=t_eval,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        jac=lambda s: platform_jacobian(s, tau, p, c),
+    )
+    return Y
+
+
 def test_straight_coast_conserves_momentum_by_hand():
     # mirror-symmetric state: u > 0, v = omega = 0, theta_dot_1 = 0, theta_dot_2 = -theta_dot_3
     # and the wheels spinning 40% faster than rolling: a straight coast with slip
@@ -298,16 +313,7 @@ def test_straight_coast_conserves_momentum_by_hand():
     td = np.array([0.0, -SQ3 / 2 * u / P.r * 1.4, SQ3 / 2 * u / P.r * 1.4])
     y0 = np.concatenate(([0, 0, 0], [u, 0, 0], [0, 0, 0], td))
     c = scalable(0.3)
-    _, Y = integrate_reference(
-        lambda s: platform_rhs(s, np.zeros(3), P, c),
-        y0,
-        3.0,
-        t_eval=np.linspace(0, 3, 31),
-        method="Radau",
-        rtol=1e-11,
-        atol=1e-12,
-        jac=lambda s: platform_jacobian(s, np.zeros(3), P, c),
-    )
+    Y = _reference(y0, np.zeros(3), c, 3.0, np.linspace(0, 3, 31), rtol=1e-11, atol=1e-12)
     assert np.abs(Y[:, IOMEGA]).max() < 1e-9 and np.abs(Y[:, 4]).max() < 1e-9
     # p_x = M_p u + sum_i I_i theta_dot_i d_ix / r  (wheel angular momentum mapped through R^T)
     px = P.M_p * Y[:, 3] + 2.0 / P.r * (Y[:, 9:12] @ D_DIRS[:, 0])
@@ -321,16 +327,7 @@ def test_straight_coast_conserves_momentum_by_hand():
 def test_yaw_momentum_conserved_on_any_coast():
     y0 = np.concatenate(([0, 0, 0], [0.5, -0.3, 0.8], [0, 0, 0], [9.0, -4.0, 2.0]))
     c = scalable(0.5)
-    _, Y = integrate_reference(
-        lambda s: platform_rhs(s, np.zeros(3), P, c),
-        y0,
-        1.0,
-        t_eval=np.linspace(0, 1, 11),
-        method="Radau",
-        rtol=1e-10,
-        atol=1e-12,
-        jac=lambda s: platform_jacobian(s, np.zeros(3), P, c),
-    )
+    Y = _reference(y0, np.zeros(3), c, 1.0, np.linspace(0, 1, 11), rtol=1e-10, atol=1e-12)
     # p_psi = I_p omega + sum_i I_i L_i theta_dot_i / r
     ppsi = P.I_p * Y[:, 5] + 2.0 * 0.5 / P.r * Y[:, 9:12].sum(axis=1)
     np.testing.assert_allclose(ppsi, ppsi[0], rtol=1e-8)
@@ -348,17 +345,7 @@ def _drive_problem():
 def test_observed_order_of_fixed_step_schemes():
     c, y0, tau = _drive_problem()
     T = 0.4
-    _, Yr = integrate_reference(
-        lambda s: platform_rhs(s, tau, P, c),
-        y0,
-        T,
-        t_eval=[T],
-        method="Radau",
-        rtol=1e-12,
-        atol=1e-13,
-        jac=lambda s: platform_jacobian(s, tau, P, c),
-    )
-    ref = Yr[-1]
+    ref = _reference(y0, tau, c, T, [T], rtol=1e-12, atol=1e-13)[-1]
 
     def err(method, dt):
         y = y0.copy()
@@ -379,20 +366,10 @@ def test_observed_order_of_fixed_step_schemes():
 def test_implicit_step_is_stable_and_accurate_at_60hz():
     c, y0, tau = _drive_problem()
     T = 2.0
-    _, Yr = integrate_reference(
-        lambda s: platform_rhs(s, tau, P, c),
-        y0,
-        T,
-        t_eval=[T],
-        method="LSODA",
-        rtol=1e-11,
-        atol=1e-12,
-        jac=lambda s: platform_jacobian(s, tau, P, c),
-    )
+    v_ref = _reference(y0, tau, c, T, [T], method="LSODA", rtol=1e-11, atol=1e-12)[-1][4]
     y = y0.copy()
     for _ in range(120):
         y = platform_step(y, tau, P, c, 1 / 60)
-    v_ref = Yr[-1][4]
     assert abs(y[4] - v_ref) < 5e-3 * abs(v_ref)
 
 
@@ -401,17 +378,7 @@ def test_eps_does_not_change_results_away_from_standstill():
     out = []
     for eps in (0.1, 0.01):
         p = PlatformParams(eps=eps)
-        _, Y = integrate_reference(
-            lambda s, p=p: platform_rhs(s, tau, p, c),
-            y0,
-            1.0,
-            t_eval=[1.0],
-            method="Radau",
-            rtol=1e-11,
-            atol=1e-12,
-            jac=lambda s, p=p: platform_jacobian(s, tau, p, c),
-        )
-        out.append(Y[-1])
+        out.append(_reference(y0, tau, c, 1.0, [1.0], p=p, rtol=1e-11, atol=1e-12)[-1])
     np.testing.assert_allclose(out[0], out[1], rtol=1e-8, atol=1e-10)
 
 

@@ -17,7 +17,6 @@ import argparse
 import base64
 import contextlib
 import shutil
-import socket
 import sys
 import threading
 import time
@@ -33,6 +32,8 @@ REPO = Path(__file__).resolve().parents[2]
 if str(REPO) not in sys.path:  # run as a script from anywhere
     sys.path.insert(0, str(REPO))
 
+from wmr_lab.tools.ports import free_port_block  # noqa: E402  (needs REPO on sys.path)
+
 # Launch arguments measured to work for Debian's chromium under SwiftShader (viser-notes).
 CHROMIUM_ARGS = [
     "--no-sandbox",
@@ -47,40 +48,6 @@ CHROMIUM_ARGS = [
     "--disable-dev-shm-usage",
 ]
 READY_TIMEOUT_MS = 45_000
-
-
-# --- ports --------------------------------------------------------------------------------
-
-
-def _bindable(port: int, host: str = "127.0.0.1") -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            s.bind((host, port))
-            s.listen(1)
-        except OSError:
-            return False
-    return True
-
-
-def free_port(host: str = "127.0.0.1") -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
-
-
-def free_block(n: int, host: str = "127.0.0.1", within: range | None = None) -> int:
-    """First of ``n`` consecutive free ports: inside ``within`` if given, else OS-assigned."""
-    if within is not None:
-        for first in within:
-            if first + n <= within.stop and all(_bindable(first + k, host) for k in range(n)):
-                return first
-        raise RuntimeError(f"no {n} consecutive free ports in {within.start}-{within.stop - 1}")
-    for _ in range(200):
-        first = free_port(host)
-        if first + n <= 65535 and all(_bindable(first + k, host) for k in range(n)):
-            return first
-    raise RuntimeError(f"no block of {n} consecutive free ports")
 
 
 # --- the lab, in this process ---------------------------------------------------------------
@@ -119,13 +86,17 @@ def start_lab(lessons: Sequence[Any] | None = None, port_range: range | None = N
     from wmr_lab.serve.web import create_app
 
     lessons = tuple(lessons if lessons is not None else registry.all_lessons())
-    first = free_block(len(lessons) + 1, within=port_range)
-    port, viser_port = first, first + 1
-    lab = Lab(host="127.0.0.1", viser_port=viser_port, lessons=lessons)
+    port = free_port_block(1, within=port_range)  # the one port: index, API and viewers
+    lab = Lab(host="127.0.0.1", lessons=lessons, base_url=f"http://127.0.0.1:{port}")
     lab.start()
     app = create_app(lab)
     config = uvicorn.Config(
-        app, host="127.0.0.1", port=port, log_level="warning", timeout_graceful_shutdown=0.5
+        app,
+        host="127.0.0.1",
+        port=port,
+        log_level="warning",
+        timeout_graceful_shutdown=0.5,
+        ws_max_size=1 << 20,
     )
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, name="wmr-lab-uvicorn", daemon=True)

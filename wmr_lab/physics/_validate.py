@@ -39,6 +39,17 @@ def finite_array(name: str, value: ArrayLike) -> NDArray[np.float64]:
     return arr
 
 
+def state_vector(state: ArrayLike, n: int, expected: str) -> NDArray[np.float64]:
+    """``state`` as a float vector of ``n`` finite entries; ``expected`` opens the message
+    for a wrong shape (what the entries are)."""
+    y = np.asarray(state, dtype=float)
+    if y.shape != (n,):
+        raise ValueError(f"{expected}, got shape {y.shape}")
+    if not np.all(np.isfinite(y)):
+        raise ValueError(f"state must be finite, got {y!r}")
+    return y
+
+
 def finite_or_none(value: Any) -> Any:
     """A non-finite float becomes ``None`` (JSON has no NaN); anything else is returned as is."""
     if isinstance(value, float) and not math.isfinite(value):

@@ -45,7 +45,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -256,7 +256,24 @@ def _gains(name: str, value) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class PIDController:
+class _Gains:
+    """What both controllers share: the robot model ``params`` and per-axis gains, each of
+    ``_GAINS`` checked once into an array ``_<gain>`` (3 entries: x, y, psi)."""
+
+    _GAINS: ClassVar[tuple[str, ...]] = ("Kp", "Kv")
+    params: PlatformParams = field(default_factory=PlatformParams)
+    Kp: float | tuple[float, float, float] = KP_DEFAULT
+    Kv: float | tuple[float, float, float] = KV_DEFAULT
+    _Kp: np.ndarray = field(init=False, repr=False, compare=False)
+    _Kv: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        for nm in self._GAINS:
+            object.__setattr__(self, "_" + nm, _gains(nm, getattr(self, nm)))
+
+
+@dataclass(frozen=True)
+class PIDController(_Gains):
     """Cartesian PID of slide 21: ``tau = R^-T F_b``, F formed in the world frame.
 
     Gains per axis (x, y, psi): Kp [N/m, N m/rad], Kv [N s/m], Ki [N/(m s)]; defaults are
@@ -264,19 +281,11 @@ class PIDController:
     controller's internal state (``n_internal = 3``).
     """
 
-    params: PlatformParams = field(default_factory=PlatformParams)
-    Kp: float | tuple[float, float, float] = KP_DEFAULT
-    Kv: float | tuple[float, float, float] = KV_DEFAULT
+    _GAINS: ClassVar[tuple[str, ...]] = ("Kp", "Kv", "Ki")
     Ki: float | tuple[float, float, float] = KI_DEFAULT
     n_internal: int = field(default=3, init=False)
     name: str = field(default="pid", init=False)
-    _Kp: np.ndarray = field(init=False, repr=False, compare=False)
-    _Kv: np.ndarray = field(init=False, repr=False, compare=False)
     _Ki: np.ndarray = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        for nm in ("Kp", "Kv", "Ki"):
-            object.__setattr__(self, "_" + nm, _gains(nm, getattr(self, nm)))
 
     def torque(self, state, ref: Ref, internal) -> np.ndarray:
         """Wheel torques [N m] for a plant state (6 or 12 entries), a reference and the
@@ -293,7 +302,7 @@ class PIDController:
 
 
 @dataclass(frozen=True)
-class ModelBasedController:
+class ModelBasedController(_Gains):
     """Model-based ("computed torque") controller of slide 21 on the ideal-rolling model.
 
     ``tau = R^-T (M* a_b + omega Q q_b + D q_b)``, ``a_b`` the body-frame q_b' that gives the
@@ -301,17 +310,8 @@ class ModelBasedController:
     controller's model of the robot (it may differ from the simulated plant).
     """
 
-    params: PlatformParams = field(default_factory=PlatformParams)
-    Kp: float | tuple[float, float, float] = KP_DEFAULT
-    Kv: float | tuple[float, float, float] = KV_DEFAULT
     n_internal: int = field(default=0, init=False)
     name: str = field(default="model_based", init=False)
-    _Kp: np.ndarray = field(init=False, repr=False, compare=False)
-    _Kv: np.ndarray = field(init=False, repr=False, compare=False)
-
-    def __post_init__(self) -> None:
-        for nm in ("Kp", "Kv"):
-            object.__setattr__(self, "_" + nm, _gains(nm, getattr(self, nm)))
 
     def body_acceleration(self, state, ref: Ref) -> np.ndarray:
         """Desired q_b' = (Rot(-psi) tau'[:2] + omega (v, -u), tau'[2])."""

@@ -66,6 +66,7 @@ from functools import cached_property
 import numpy as np
 
 from wmr_lab.physics._scipy import ConvexHull
+from wmr_lab.physics._validate import state_vector
 from wmr_lab.physics.errors import SingularConfigurationError
 from wmr_lab.physics.integrate import (
     euler_step,
@@ -306,23 +307,11 @@ class PlatformParams:
 
 
 def _state12(state) -> np.ndarray:
-    y = np.asarray(state, dtype=float)
-    if y.shape != (12,):
-        raise ValueError(f"state must have 12 entries {STATE_NAMES}, got shape {y.shape}")
-    if not np.all(np.isfinite(y)):
-        raise ValueError(f"state must be finite, got {y!r}")
-    return y
+    return state_vector(state, 12, f"state must have 12 entries {STATE_NAMES}")
 
 
 def _state6(state) -> np.ndarray:
-    y = np.asarray(state, dtype=float)
-    if y.shape != (6,):
-        raise ValueError(
-            f"ideal-rolling state must have 6 entries {IDEAL_STATE_NAMES}, got shape {y.shape}"
-        )
-    if not np.all(np.isfinite(y)):
-        raise ValueError(f"state must be finite, got {y!r}")
-    return y
+    return state_vector(state, 6, f"ideal-rolling state must have 6 entries {IDEAL_STATE_NAMES}")
 
 
 def _torque(tau) -> np.ndarray:

@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmr_lab.physics._scipy import brentq
+from wmr_lab.physics._validate import state_vector
 from wmr_lab.physics.integrate import linear_implicit_euler_step, rk4_step
 from wmr_lab.physics.slip import slip_ratio_regularised_grad
 
@@ -128,12 +129,7 @@ def _mu_fns(curve):
 
 
 def _check_state(state) -> np.ndarray:
-    y = np.asarray(state, dtype=float)
-    if y.shape != (4,):
-        raise ValueError(f"state must be (x, v, theta, theta_dot), got shape {y.shape}")
-    if not np.all(np.isfinite(y)):
-        raise ValueError(f"state must be finite, got {y!r}")
-    return y
+    return state_vector(state, 4, "state must be (x, v, theta, theta_dot)")
 
 
 def wheel_slip(state, params: WheelParams) -> float:

@@ -50,6 +50,7 @@ from wmr_lab.physics.slip import burckhardt
 from wmr_lab.tools.client import SyntheticClient, wait_until
 
 T = TypeVar("T")
+S = TypeVar("S")
 ROOT = Path(__file__).resolve().parents[2]
 DT = 0.01
 HORIZON = 20.0
@@ -87,23 +88,24 @@ def _time(fn: Callable[[], T]) -> tuple[float, T]:
     return time.perf_counter() - t0, out
 
 
+def _march(step: Callable[..., S], s: S, n: int, *args: Any) -> S:
+    """``n`` steps ``s = step(s, *args)`` from ``s``: the loop every model run below times."""
+    for _ in range(n):
+        s = step(s, *args)
+    return s
+
+
 # --------------------------------------------------------------------------- 1. physics runs
 def bicycle_lesson_run(n: int = 2000, dt: float = DT, method: str = "rk4") -> tuple:
     """The bicycle as the icr lesson steps it: ``kin.bicycle_step`` with the steering held
     (omega = 0) and the front-wheel speed v_f = v / cos(gamma) (slide 12)."""
     s = (0.0, 0.0, 0.0, BIKE_GAMMA)
     v_f = BIKE_V / math.cos(BIKE_GAMMA)
-    step = kin.bicycle_step
-    for _ in range(n):
-        s = step(s, v_f, 0.0, BIKE_L, dt, method)
-    return s
+    return _march(kin.bicycle_step, s, n, v_f, 0.0, BIKE_L, dt, method)
 
 
 def car_run(n: int = 2000, dt: float = DT) -> tuple:
-    s = (0.0, 0.0, 0.0)
-    for _ in range(n):
-        s = kin.car_step(s, BIKE_V, BIKE_GAMMA, BIKE_L, dt)
-    return s
+    return _march(kin.car_step, (0.0, 0.0, 0.0), n, BIKE_V, BIKE_GAMMA, BIKE_L, dt)
 
 
 OMNI_L = np.array([0.5, 0.5, 0.5])
@@ -112,10 +114,7 @@ OMNI_RATES = np.array([4.0, -2.0, 1.0])
 
 
 def omni_run(n: int = 2000, dt: float = DT) -> np.ndarray:
-    pose = np.zeros(3)
-    for _ in range(n):
-        pose = omni.omni_step(pose, OMNI_RATES, OMNI_L, OMNI_R, dt)
-    return pose
+    return _march(omni.omni_step, np.zeros(3), n, OMNI_RATES, OMNI_L, OMNI_R, dt)
 
 
 WHEEL = whl.WheelParams(mass=50.0 / 3.0, radius=0.1, inertia=2.0)
@@ -124,10 +123,7 @@ WHEEL_TAU = 20.0
 
 
 def wheel_run(n: int = 2000, dt: float = DT) -> np.ndarray:
-    y = np.zeros(4)
-    for _ in range(n):
-        y = whl.wheel_step(y, WHEEL_TAU, 0.0, WHEEL, CURVE, dt)
-    return y
+    return _march(whl.wheel_step, np.zeros(4), n, WHEEL_TAU, 0.0, WHEEL, CURVE, dt)
 
 
 PLATFORM = plat.PlatformParams()
@@ -135,10 +131,7 @@ PLAT_TAU = np.array([3.0, -2.0, 1.0])
 
 
 def platform_run(n: int = 2000, dt: float = DT) -> np.ndarray:
-    y = np.zeros(12)
-    for _ in range(n):
-        y = plat.platform_step(y, PLAT_TAU, PLATFORM, CURVE, dt)
-    return y
+    return _march(plat.platform_step, np.zeros(12), n, PLAT_TAU, PLATFORM, CURVE, dt)
 
 
 FRAME_DT = 1.0 / 60.0
@@ -158,9 +151,7 @@ def platform_batch_states(n_robots: int, seed: int = 0) -> tuple[np.ndarray, np.
 def platform_batch_run(n_robots: int, n_steps: int, dt: float = FRAME_DT) -> np.ndarray:
     """n_steps frames of platform_step_batch over n_robots robots."""
     y, tau = platform_batch_states(n_robots)
-    for _ in range(n_steps):
-        y = plat.platform_step_batch(y, tau, PLATFORM, CURVE, dt)
-    return y
+    return _march(plat.platform_step_batch, y, n_steps, tau, PLATFORM, CURVE, dt)
 
 
 MODELS: dict[str, Callable[..., Any]] = {
@@ -261,10 +252,7 @@ def bicycle_batch_run(n_robots: int, n_steps: int, seed: int = 0) -> np.ndarray:
     wb = rng.uniform(0.8, 2.0, n_robots)
     s = np.zeros((n_robots, 4))
     s[:, 3] = gam
-    vf = v / np.cos(gam)
-    for _ in range(n_steps):
-        s = kin.bicycle_step_batch(s, vf, 0.0, wb, DT)
-    return s
+    return _march(kin.bicycle_step_batch, s, n_steps, v / np.cos(gam), 0.0, wb, DT)
 
 
 def batches(quick: bool, tiny: bool = False) -> dict:
@@ -355,9 +343,7 @@ def project_bicycle_run(
     toolbox's equations; explicit Euler on x, y, psi like the toolbox's rectangular rule."""
     s = (0.0, 0.0, 0.0, gamma)
     v_f = v / math.cos(gamma)
-    step = kin.bicycle_step
-    for _ in range(round(horizon / DT)):
-        s = step(s, v_f, 0.0, wheelbase, DT, "euler")
+    s = _march(kin.bicycle_step, s, round(horizon / DT), v_f, 0.0, wheelbase, DT, "euler")
     return np.array(s[:3])
 
 
@@ -449,9 +435,7 @@ def _sweep_batch(params: list[tuple[float, float, float]], horizon: float) -> np
     s = np.zeros((len(p), 4))
     s[:, 3] = gam
     vf = v / np.cos(gam)
-    for _ in range(round(horizon / DT)):
-        s = kin.bicycle_step_batch(s, vf, 0.0, wb, DT, "euler")
-    return s[:, :3]
+    return _march(kin.bicycle_step_batch, s, round(horizon / DT), vf, 0.0, wb, DT, "euler")[:, :3]
 
 
 # --------------------------------------------------------------------------- 4/5. the live lab

@@ -14,7 +14,6 @@ import asyncio
 import concurrent.futures
 import contextlib
 import math
-import socket
 import time
 from collections.abc import Callable, Coroutine, Iterator
 from typing import Any, TypeVar
@@ -102,13 +101,6 @@ async def wait_until(pred: Callable[[], bool], timeout: float, poll: float = 0.0
             return True
         await asyncio.sleep(poll)
     return pred()
-
-
-def free_port(host: str = "127.0.0.1") -> int:
-    """A loopback port that is free now (the OS picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
 
 
 # --------------------------------------------------------------------------- client

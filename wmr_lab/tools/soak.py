@@ -32,7 +32,8 @@ import warnings
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from wmr_lab.tools.client import SyntheticClient, free_port, run_coroutine, wait_until
+from wmr_lab.tools.client import SyntheticClient, run_coroutine, wait_until
+from wmr_lab.tools.ports import free_port
 
 # --------------------------------------------------------------------------- measurements
 
