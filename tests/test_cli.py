@@ -174,22 +174,28 @@ def test_serve_answers_and_stops_cleanly(ports, host: str, sig: int, warns: bool
     mode (warning, token), which lets this test exercise that path without leaving the
     machine; the URLs are on that host."""
     port = ports.free(host)
-    viser_port = ports.block(len(LESSONS), host)
-    args = ["--port", str(port), "--viser-port", str(viser_port)]
+    args = ["--port", str(port)]
     if host != "127.0.0.1":
         args += ["--host", host]
     with serving(*args) as server:
         server.wait_for("Ready")
         out = "\n".join(server.lines)
         assert f"http://{host}:{port}/" in out, out
-        for k, lesson_id in enumerate(IDS):
-            assert f"http://{host}:{viser_port + k}/" in out, f"{lesson_id} viewer URL: {out}"
-        data = get_json(f"http://{host}:{port}/api/lessons")
+        for lesson_id in IDS:  # one port: every viewer is a path of it
+            assert f"http://{host}:{port}/lessons/{lesson_id}/" in out, f"{lesson_id}: {out}"
+        token = next(
+            (line.split(":", 1)[1].strip() for line in server.lines if "Instructor token" in line),
+            None,
+        )
+        assert (token is not None) == warns, out
+        query = f"?token={token}" if token else ""  # network mode: reads need the token too
+        data = get_json(f"http://{host}:{port}/api/lessons{query}")
         assert [d["id"] for d in data] == IDS
         assert [d["viewer_url"] for d in data] == [
-            f"http://{host}:{viser_port + k}/" for k in range(len(IDS))
+            f"http://{host}:{port}/lessons/{i}/" for i in IDS
         ]
-        assert "<html" in get_text(f"http://{host}:{viser_port}/").lower()  # a viewer answers
+        page = get_text(f"http://{host}:{port}/lessons/{IDS[0]}/{query}")
+        assert "<html" in page.lower()  # a viewer answers, on the same port
         t0 = time.monotonic()
         rc, err = server.stop(sig)
         stop_seconds = time.monotonic() - t0
@@ -199,8 +205,7 @@ def test_serve_answers_and_stops_cleanly(ports, host: str, sig: int, warns: bool
         assert "WARNING" in err and "network" in err, f"host {host} must warn: {err}"
     else:
         assert "WARNING" not in err, f"default host {host} must not warn: {err}"
-    for p in [port, *(viser_port + k for k in range(len(IDS)))]:
-        assert ports.bindable(p, host), f"port {p} still busy after the server stopped"
+    assert ports.bindable(port, host), f"port {port} still busy after the server stopped"
     print(f"serve on {host} stopped {stop_seconds:.2f} s after signal {sig}")
 
 
@@ -225,22 +230,22 @@ def assert_one_line_port_error(proc: subprocess.CompletedProcess, port: int, opt
 
 def test_busy_index_port_is_a_one_line_message(ports) -> None:
     port = ports.free()
-    viser_port = ports.block(len(LESSONS))
     with occupied(port):
-        proc = python("serve.py", "--port", str(port), "--viser-port", str(viser_port), timeout=60)
+        proc = python("serve.py", "--port", str(port), timeout=60)
     assert_one_line_port_error(proc, port, "--port")
 
 
-def test_busy_viewer_port_is_a_one_line_message(ports) -> None:
-    port = ports.free()
-    viser_port = ports.block(len(LESSONS))
-    busy = viser_port + len(LESSONS) - 1  # the last lesson's viewer port
-    with occupied(busy):
-        proc = python("serve.py", "--port", str(port), "--viser-port", str(viser_port), timeout=60)
-    assert_one_line_port_error(proc, busy, "--viser-port")
-    for k in range(len(LESSONS)):  # the viewers it did start were stopped again
-        if viser_port + k != busy:
-            assert ports.bindable(viser_port + k), f"port {viser_port + k} left busy"
+def test_viser_port_is_deprecated_and_decides_nothing(ports) -> None:
+    """``--viser-port`` is still accepted (old scripts), says it is ignored, and no viewer
+    listens there: the viewers are paths of ``--port``."""
+    port, old = ports.free(), ports.free()
+    with serving("--port", str(port), "--viser-port", str(old)) as server:
+        server.wait_for("Ready")
+        out = "\n".join(server.lines)
+        assert f"http://127.0.0.1:{port}/lessons/{IDS[0]}/" in out and f":{old}" not in out
+        assert ports.bindable(old), "something listens on the deprecated --viser-port"
+        rc, err = server.stop(signal.SIGTERM)
+    assert rc == 0 and "deprecated" in err and "Traceback" not in err, err
 
 
 def test_unknown_default_lesson_exits_2(ports) -> None:

@@ -19,7 +19,8 @@ import urllib.request
 import pytest
 
 from wmr_lab.lab import registry
-from wmr_lab.tools.soak import SyntheticClient, free_port, run_coroutine
+from wmr_lab.tools.client import SyntheticClient, run_coroutine
+from wmr_lab.tools.ports import free_port
 
 
 def _is_loopback(address) -> bool:
@@ -68,8 +69,8 @@ def test_the_lab_connects_to_nothing_outside(outside: list) -> None:
     from wmr_lab.serve.web import create_app
 
     lesson = registry.get("icr")
-    api_port, viser_port = free_port(), free_port()
-    lab = Lab(viser_port=viser_port, lessons=[lesson])
+    api_port = free_port()
+    lab = Lab(lessons=[lesson], base_url=f"http://127.0.0.1:{api_port}")
     server = uvicorn.Server(
         uvicorn.Config(create_app(lab), host="127.0.0.1", port=api_port, log_level="warning")
     )
@@ -97,7 +98,7 @@ def test_the_lab_connects_to_nothing_outside(outside: list) -> None:
         call("GET", "/api/lessons/icr/trajectory?format=csv")
 
         async def tab() -> int:
-            c = SyntheticClient(f"ws://127.0.0.1:{lab.port_of('icr')}/")
+            c = SyntheticClient(f"ws://127.0.0.1:{api_port}/lessons/icr")  # through the relay
             await c.connect()
             await asyncio.sleep(2.0)
             await c.close()

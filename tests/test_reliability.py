@@ -499,21 +499,21 @@ def test_a_failing_step_pauses_with_a_message_and_reset_recovers(lesson_id: str,
 def test_faults_in_a_live_lab_stay_in_their_session(ports: Any) -> None:
     """Two tabs in one lab: the faulty lesson's tab pauses and shows the error, the other
     lesson's tab keeps advancing and streaming; Reset in the faulty tab recovers it."""
-    from wmr_lab.serve.live import Lab
+    from wmr_lab.tools.served import serve_lab
     from wmr_lab.tools.soak import SyntheticClient, wait_until
 
     good_lesson = LESSONS[0]
     bad_lesson = faulty_lesson(good_lesson, "RuntimeError", after=30)
-    lab = Lab(viser_port=ports.block(2), lessons=(bad_lesson, good_lesson))
-    lab.start()
+    served = serve_lab((bad_lesson, good_lesson))  # the tabs go through the relay
+    lab = served.lab
 
     def session_of(lesson_id: str) -> Any:
         found = lab.sessions_of(lesson_id)
         return found[0] if found else None
 
     async def scenario() -> None:
-        bad_c = SyntheticClient(f"ws://127.0.0.1:{lab.port_of(bad_lesson.id)}/", decode=True)
-        good_c = SyntheticClient(f"ws://127.0.0.1:{lab.port_of(good_lesson.id)}/", decode=True)
+        bad_c = SyntheticClient(served.ws_url(bad_lesson.id), decode=True)
+        good_c = SyntheticClient(served.ws_url(good_lesson.id), decode=True)
         await bad_c.connect()
         await good_c.connect()
         try:
@@ -545,7 +545,7 @@ def test_faults_in_a_live_lab_stay_in_their_session(ports: Any) -> None:
     try:
         run_coroutine(scenario())
     finally:
-        lab.stop()
+        served.stop()
 
 
 # --------------------------------------------------------------------------- long runs

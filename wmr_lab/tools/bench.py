@@ -48,6 +48,8 @@ from wmr_lab.physics import platform as plat
 from wmr_lab.physics import wheel as whl
 from wmr_lab.physics.slip import burckhardt
 from wmr_lab.tools.client import SyntheticClient, wait_until
+from wmr_lab.tools.ports import port_bindable
+from wmr_lab.tools.served import serve_lab, source_for
 
 T = TypeVar("T")
 S = TypeVar("S")
@@ -441,31 +443,17 @@ def _sweep_batch(params: list[tuple[float, float, float]], horizon: float) -> np
 # --------------------------------------------------------------------------- 4/5. the live lab
 def free_ports(count: int, start: int = PORT_RANGE[0]) -> list[int]:
     """``count`` consecutive free loopback ports in the benchmark's range."""
-    from wmr_lab.serve.live import port_is_free
-
     for base in range(start, PORT_RANGE[1] - count + 1):
-        if all(port_is_free("127.0.0.1", p) for p in range(base, base + count)):
+        if all(port_bindable(p) for p in range(base, base + count)):
             return list(range(base, base + count))
     raise RuntimeError(f"no {count} consecutive free ports in {PORT_RANGE}")
 
 
-def _n_lessons() -> int:
-    from wmr_lab.lab import registry
-
-    return len(registry.all_lessons())
-
-
-def _spawn_lab(port: int, viser_port: int) -> subprocess.Popen[bytes]:
+def _spawn_lab(port: int) -> subprocess.Popen[bytes]:
+    """``python serve.py`` on one port (index, API and the relayed viewers)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen(
-        [
-            sys.executable,
-            str(ROOT / "serve.py"),
-            "--port",
-            str(port),
-            "--viser-port",
-            str(viser_port),
-        ],
+        [sys.executable, str(ROOT / "serve.py"), "--port", str(port)],
         cwd=ROOT,
         env=env,
         stdout=subprocess.DEVNULL,
@@ -483,10 +471,11 @@ def _stop(proc: subprocess.Popen[bytes]) -> None:
             proc.wait()
 
 
-def _http_ok(port: int) -> bool:
+def _http_ok(port: int, path: str = "/") -> bool:
     try:
         with socket.create_connection(("127.0.0.1", port), timeout=0.5) as s:
-            s.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n")
+            request = f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nConnection: close\r\n\r\n"
+            s.sendall(request.encode())
             s.settimeout(2.0)
             head = s.recv(64)
         return head.startswith(b"HTTP/1.1 200") or head.startswith(b"HTTP/1.0 200")
@@ -494,8 +483,14 @@ def _http_ok(port: int) -> bool:
         return False
 
 
+def _first_viewer_path() -> str:
+    from wmr_lab.lab import registry
+
+    return f"/lessons/{registry.all_lessons()[0].id}/"
+
+
 def _wait_ready(
-    proc: subprocess.Popen[bytes], port: int, viser_port: int, timeout: float = 30.0
+    proc: subprocess.Popen[bytes], port: int, timeout: float = 30.0
 ) -> tuple[float, float]:
     t0 = time.perf_counter()
     t_index = t_viewer = None
@@ -505,7 +500,7 @@ def _wait_ready(
             raise RuntimeError(f"serve.py exited with {proc.returncode}: {err[-500:]}")
         if t_index is None and _http_ok(port):
             t_index = time.perf_counter() - t0
-        if t_viewer is None and _http_ok(viser_port):
+        if t_viewer is None and _http_ok(port, _first_viewer_path()):
             t_viewer = time.perf_counter() - t0
         if t_index is not None and t_viewer is not None:
             return t_index, t_viewer
@@ -514,14 +509,13 @@ def _wait_ready(
 
 
 def startup(repeats: int) -> dict:
-    n = _n_lessons()
     idx, view = [], []
     for _ in range(repeats):
-        ports = free_ports(n + 1)
+        port = free_ports(1)[0]
         t0 = time.perf_counter()
-        proc = _spawn_lab(ports[0], ports[1])
+        proc = _spawn_lab(port)
         try:
-            ti, tv = _wait_ready(proc, ports[0], ports[1])
+            ti, tv = _wait_ready(proc, port)
             # measured from just before Popen, so the interpreter start is included
             off = time.perf_counter() - t0 - max(ti, tv)
             idx.append(ti + off)
@@ -599,16 +593,17 @@ async def _latency_rows(
     return rows
 
 
-def _bench_client(url: str) -> SyntheticClient:
-    """A client that decodes every window but keeps only the GUI and the scene timings."""
-    return SyntheticClient(url, decode=True, keep_messages=False)
+def _bench_client(url: str, k: int = 0) -> SyntheticClient:
+    """A client that decodes every window but keeps only the GUI and the scene timings; client
+    ``k`` connects from its own loopback source address (the relay caps viewers per address)."""
+    return SyntheticClient(url, decode=True, keep_messages=False, source=source_for(k))
 
 
 async def _interaction_case(
     url: str, server_pid: int, n_clients: int, slider_label: str, window: float, changes: int
 ) -> dict[str, Any]:
     stop = asyncio.Event()
-    clients = [_bench_client(url) for _ in range(n_clients)]
+    clients = [_bench_client(url, k) for k in range(n_clients)]
     tasks = []
     for c in clients:  # connect one by one, as a classroom does
         tasks.append(asyncio.create_task(c.run(stop)))
@@ -673,7 +668,6 @@ def server_side_latency(changes: int, lesson_id: str | None = None) -> dict:
     import viser.infra._messages as vm
 
     from wmr_lab.lab import registry
-    from wmr_lab.serve import live
 
     lessons = registry.all_lessons()
     lesson = next((x for x in lessons if x.id == lesson_id), lessons[0])
@@ -688,12 +682,13 @@ def server_side_latency(changes: int, lesson_id: str | None = None) -> dict:
             decoded.append(time.perf_counter())
         return message
 
-    port = free_ports(1, 8490)[0]
-    lab = live.Lab(lessons=[lesson], viser_port=port)
     setattr(vm.Message, "deserialize", classmethod(deserialize))  # noqa: B010 (a method)
+    served = serve_lab([lesson], free_ports(1, 8490)[0])  # as serve.py: through the relay
     try:
-        lab.start()
-        code = f"from wmr_lab.tools.bench import probe_main; probe_main({f'ws://127.0.0.1:{port}/'!r}, {label!r}, {changes})"
+        url = served.ws_url(lesson.id)
+        code = (
+            f"from wmr_lab.tools.bench import probe_main; probe_main({url!r}, {label!r}, {changes})"
+        )
         out = subprocess.run(
             [sys.executable, "-c", code], capture_output=True, text=True, timeout=120
         ).stdout
@@ -701,7 +696,7 @@ def server_side_latency(changes: int, lesson_id: str | None = None) -> dict:
     finally:
         setattr(vm.Message, "deserialize", original)  # noqa: B010 (a method)
         with contextlib.redirect_stdout(io.StringIO()):  # viser prints "Server stopped"
-            lab.stop()
+            served.stop()
     server, inbound = [], []
     for t_send, stamp, _received in rows:
         seen = [t for t in decoded if t_send <= t <= stamp]
@@ -727,8 +722,8 @@ def interaction(counts: tuple[int, ...], window: float, changes: int) -> dict:
     first = registry.all_lessons()[0]
     p = next(p for p in first.params if p.kind == "float")
     label = f"{p.label} ({p.shown_unit})" if p.shown_unit else p.label
-    ports = free_ports(_n_lessons() + 1, 8470)
-    proc = _spawn_lab(ports[0], ports[1])
+    port = free_ports(1, 8470)[0]
+    proc = _spawn_lab(port)
     out: dict[str, Any] = {
         "clients_kind": "synthetic websocket clients speaking viser-v1.1.1 (camera message sent, "
         "every window zstd+msgpack decoded), in the benchmark process",
@@ -739,8 +734,8 @@ def interaction(counts: tuple[int, ...], window: float, changes: int) -> dict:
         "(encode time, same clock); the probe client is paused so that window is the response",
     }
     try:
-        _wait_ready(proc, ports[0], ports[1])
-        url = f"ws://127.0.0.1:{ports[1]}/"
+        _wait_ready(proc, port)
+        url = f"ws://127.0.0.1:{port}/lessons/{first.id}"  # through the relay, as a browser
         time.sleep(0.5)
         cpu0, w0 = _proc_cpu_s(proc.pid), time.perf_counter()
         time.sleep(1.0)

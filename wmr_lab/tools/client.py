@@ -116,8 +116,18 @@ class SyntheticClient:
     ``keep_messages``, every decoded message is kept in ``messages`` (for :meth:`saw_text`).
     """
 
-    def __init__(self, url: str, decode: bool = False, keep_messages: bool = True) -> None:
+    def __init__(
+        self,
+        url: str,
+        decode: bool = False,
+        keep_messages: bool = True,
+        *,
+        headers: dict[str, str] | None = None,
+        source: str | None = None,
+    ) -> None:
         self.url = url
+        self.headers = headers  # e.g. a Cookie (network mode) or an Origin
+        self.source = source  # the local address to connect from (the relay caps per address)
         self.decode = decode
         self.keep_messages = keep_messages
         self.arrivals: list[float] = []
@@ -135,6 +145,8 @@ class SyntheticClient:
     async def connect(self) -> None:
         import viser
 
+        # websockets hands extra keywords to loop.create_connection: bind the source address
+        extra: dict[str, Any] = {"local_addr": (self.source, 0)} if self.source else {}
         self._ws = await websockets.connect(
             self.url,
             subprotocols=[websockets.Subprotocol(f"viser-v{viser.__version__}")],
@@ -143,6 +155,8 @@ class SyntheticClient:
             proxy=None,
             open_timeout=30,
             ping_interval=None,
+            additional_headers=self.headers,
+            **extra,
         )
         await self._ws.send(msgspec.msgpack.encode(camera_message()))
         self._task = asyncio.create_task(self._receive(self._ws))

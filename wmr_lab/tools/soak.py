@@ -33,7 +33,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from wmr_lab.tools.client import SyntheticClient, run_coroutine, wait_until
-from wmr_lab.tools.ports import free_port
+from wmr_lab.tools.served import serve_lab, source_for
 
 # --------------------------------------------------------------------------- measurements
 
@@ -147,16 +147,22 @@ async def _soak(
     caught: list[warnings.WarningMessage],
 ) -> SoakReport:
     from wmr_lab.lab import registry
-    from wmr_lab.serve.live import Lab
 
     lesson = registry.get(lesson_id) if lesson_id else registry.all_lessons()[0]
     failures: list[str] = []
     gc.collect()
     rss_start, threads_start = rss_bytes(), threading.active_count()
-    lab = Lab(viser_port=free_port(), lessons=(lesson,))
-    lab.start()
+    served = serve_lab((lesson,))  # as serve.py serves it: the tabs go through the relay
+    lab = served.lab
     server = lab.servers[lesson.id]
-    url = f"ws://127.0.0.1:{lab.port_of(lesson.id)}/"
+    url = served.ws_url(lesson.id)
+    made = 0
+
+    def tab() -> SyntheticClient:  # spread over loopback source addresses (the relay's cap)
+        nonlocal made
+        made += 1
+        return SyntheticClient(url, source=source_for(made))
+
     peak_rss, peak_threads = rss_start, threads_start
     t_begin = time.perf_counter()
 
@@ -175,7 +181,7 @@ async def _soak(
     keep: list[SyntheticClient] = []
     try:
         for _ in range(long_lived):
-            c = SyntheticClient(url)
+            c = tab()
             await c.connect()
             keep.append(c)
         if not await wait_until(lambda: n_sessions() == long_lived, 60.0):
@@ -184,7 +190,7 @@ async def _soak(
             s.run.play()
 
         async def one_wave(n: int) -> int:
-            batch = [SyntheticClient(url) for _ in range(n)]
+            batch = [tab() for _ in range(n)]
             await asyncio.gather(*(c.connect() for c in batch))
             target = long_lived + n
             ok = await wait_until(lambda: n_sessions() >= target, 60.0)
@@ -279,7 +285,7 @@ async def _soak(
     finally:
         for c in keep:
             await c.close()
-        lab.stop()
+        served.stop()
 
 
 def run_soak(
