@@ -54,8 +54,7 @@ contact-point velocities about C. Scrub grows with the steering angle and vanish
 - four wheels, the front ones steered at the blended angles, rolling at their contact speeds;
 - grey lines: all four axle lines, long enough to show where they meet or miss;
 - red sphere **C**, the circle the rear-axle midpoint drives on and its orange trail;
-- grey sphere: where the two front axle lines meet each other (on the rear axle line only
-  at 100 %);
+- grey sphere: where the two front axle lines meet each other (on the rear axle line only at 100 %);
 - the plot: cot φ_o − cot φ_i against the steering angle for the current blend, with d/l.
 
 Speed v is the rear-axle midpoint's speed; wheel radius 0.2 m. Source: A. Ghosal, *Robotics:
@@ -72,6 +71,7 @@ import numpy as np
 from wmr_lab import view as v
 from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics import kinematics as kin
+from wmr_lab.physics import paths
 
 WHEEL_RADIUS = 0.2  # m
 WHEEL_WIDTH = 0.1  # m
@@ -104,9 +104,9 @@ READOUTS = (
     degrees_readout("phi_right", "Front-right angle φ_right"),
     degrees_readout("phi_inner", "Inner angle |φ_i|"),
     degrees_readout("phi_outer", "Outer angle |φ_o|"),
-    Readout("cot_diff", "cot φ_o − cot φ_i", "", 4),
-    Readout("d_over_l", "d / l", "", 4),
-    Readout("relation_error", "(cot φ_o − cot φ_i) − d/l", "", 6),
+    Readout("cot_diff", "cot φ_o − cot φ_i", digits=4),
+    Readout("d_over_l", "d / l", digits=4),
+    Readout("relation_error", "(cot φ_o − cot φ_i) − d/l", digits=6),
     Readout("rear_axle_gap", "Gap of front lines on rear axle line", "m", 4),
     Readout("front_meet_x", "Front lines meet, ahead of rear axle", "m", 4),
     degrees_readout("equiv_steer", "Best common C: centre-wheel angle"),
@@ -147,8 +147,7 @@ def prepare(p: Params) -> Model:
     xy = np.array([[l, h], [l, -h], [0.0, h], [0.0, -h]])
     steer = np.array([left, right, 0.0, 0.0])
     vel = np.column_stack([p.speed - om * xy[:, 1], om * xy[:, 0]])  # rigid body: v_O + Ω × r
-    c, s = np.cos(steer), np.sin(steer)
-    along, side = vel[:, 0] * c + vel[:, 1] * s, vel[:, 0] * -s + vel[:, 1] * c
+    along, side = paths.along_side(vel, steer)  # rolling, and sideways (scrub)
     for arr in (xy, steer, vel, along, side):
         arr.flags.writeable = False
     return Model(left, right, m, om, _front_meet(l, h, left, right), xy, steer, vel, along, side)
@@ -156,8 +155,7 @@ def prepare(p: Params) -> Model:
 
 def _front_meet(l: float, h: float, left: float, right: float) -> tuple[float, float] | None:
     """Body-frame point where the two front axle lines cross (None when parallel)."""
-    nl = np.array([-math.sin(left), math.cos(left)])
-    nr = np.array([-math.sin(right), math.cos(right)])
+    nl, nr = v.heading_normal(left), v.heading_normal(right)
     a = np.column_stack([nl, -nr])
     if abs(float(np.linalg.det(a))) < 1e-12:
         return None
@@ -176,9 +174,8 @@ def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
     m: Model = p.model
     s = STATE.view(state)
     pose = kin.car_step((s.x, s.y, s.psi), p.speed, m.mismatch.equivalent_steer, p.wheelbase, dt)
-    return STATE.pack(
-        x=pose[0], y=pose[1], psi=pose[2], rolls=s.rolls + m.along / WHEEL_RADIUS * dt
-    )
+    rolls = s.rolls + m.along / WHEEL_RADIUS * dt
+    return STATE.pack(x=pose[0], y=pose[1], psi=pose[2], rolls=rolls)
 
 
 def _cot(a: float) -> float:
@@ -202,11 +199,8 @@ def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
     # front wheels differ by less than float rounding, so the lesson calls it straight driving
     turning = abs(p.steer) >= STRAIGHT
     inner, outer = (abs(m.left), abs(m.right)) if p.steer >= 0.0 else (abs(m.right), abs(m.left))
-    cot_diff = (
-        math.sin(_toe_out(p)) / math.sin(outer) / math.sin(inner)  # = cot φ_o − cot φ_i
-        if turning and inner > 0.0 and outer > 0.0
-        else None
-    )
+    defined = turning and inner > 0.0 and outer > 0.0  # cot_diff = cot φ_o − cot φ_i:
+    cot_diff = math.sin(_toe_out(p)) / math.sin(outer) / math.sin(inner) if defined else None
     d_over_l = p.track / p.wheelbase
     gap = mm.rear_axle_gap if turning else None
     if not turning:
@@ -241,62 +235,37 @@ def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
 def _plot_data(p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """cot φ_o − cot φ_i against the centre-wheel angle (degrees) for the current blend."""
     s = np.linspace(MAX_STEER / PLOT_N, MAX_STEER, PLOT_N)
-    ys = []
-    for a in s:
-        left, right = kin.steering_blend(p.wheelbase, p.track, float(a), p.ackermann)
-        ys.append(_cot(right) - _cot(left))  # left turn: left inner, right outer
-    y = np.array(ys)
+    blend = [kin.steering_blend(p.wheelbase, p.track, float(a), p.ackermann) for a in s]
+    y = np.array([_cot(right) - _cot(left) for left, right in blend])  # left turn: left inner
     x = np.degrees(np.concatenate([-s[::-1], s]))
-    y = np.concatenate([y[::-1], y])
-    return x, y, np.full_like(x, p.track / p.wheelbase)
+    return x, np.concatenate([y[::-1], y]), np.full_like(x, p.track / p.wheelbase)
 
 
 def build(view: Any, p: Params) -> dict[str, Any]:
     sc = view.scene
-    h: dict[str, Any] = {"robot": sc.add_frame("/robot", show_axes=False)}
-    h["chassis"] = v.add_segments(sc, "/robot/chassis", 6, color=v.BODY, thickness=6.0)
+    h = v.add_vehicle(sc, WHEELS, WHEEL_RADIUS, WHEEL_WIDTH, chassis=6)
     h["seat"] = v.add_body(sc, "/robot/seat", 0.45, 0.3, 0.12, position=(0.6, 0.0, 0.32))
-    h["wheels"] = {
-        k: v.add_wheel(sc, f"/robot/wheel_{k}", WHEEL_RADIUS, WHEEL_WIDTH) for k in WHEELS
-    }
-    h["axles"] = v.add_segments(sc, "/robot/ackermann/axle_lines", 3, thickness=2.5)
-    h["circle"] = v.add_polyline(sc, "/robot/ackermann/circle", color=v.ICR, thickness=1.5, z=0.005)
-    h["marker"] = v.add_marker(sc, "/robot/ackermann/C", radius=0.11)
-    h["label"] = v.add_label(sc, "/robot/ackermann/C_label", "C", (0.0, 0.0, 0.4))
-    h["cross"] = [
-        v.add_marker(sc, f"/robot/ackermann/cross_{k}", color=v.SLIP, radius=0.07)
-        for k in ("l", "r")
-    ]
-    h["gap_label"] = v.add_label(sc, "/robot/ackermann/gap_label", "gap", (0.0, 0.0, 0.5))
-    h["meet"] = v.add_marker(sc, "/robot/ackermann/front_meet", color=v.GHOST, radius=0.08)
-    h["meet_label"] = v.add_label(sc, "/robot/ackermann/front_meet_label", "front lines meet")
-    h["vel"] = v.add_arrows(sc, "/robot/ackermann/velocities", 4, radius=0.025)
-    h["slip"] = v.add_arrows(sc, "/robot/ackermann/slip", 4, color=v.SLIP, radius=0.025)
+    a = "/robot/ackermann"  # the construction, in the body frame
+    h |= v.add_icr_marks(sc, a, radius=0.11, label_z=0.4, axle_thickness=2.5)
+    h["cross"] = [v.add_marker(sc, f"{a}/cross_{k}", color=v.SLIP, radius=0.07) for k in "lr"]
+    h["gap_label"] = v.add_label(sc, f"{a}/gap_label", "gap", (0.0, 0.0, 0.5))
+    h["meet"] = v.add_marker(sc, f"{a}/front_meet", color=v.GHOST, radius=0.08)
+    h["meet_label"] = v.add_label(sc, f"{a}/front_meet_label", "front lines meet")
+    h["vel"] = v.add_arrows(sc, f"{a}/velocities", 4, radius=0.025)
+    h["slip"] = v.add_arrows(sc, f"{a}/slip", 4, color=v.SLIP, radius=0.025)
     h["trail"] = v.add_trail(sc, "/ackermann/trail")
-    h["plot"] = view.add_plot(
-        "cot φ_o − cot φ_i against steering",
-        "φ (°)",
-        (("cot φ_o − cot φ_i", v.SLIP), ("d / l", v.BODY)),
-        height=170,
-    )
+    curves = (("cot φ_o − cot φ_i", v.SLIP), ("d / l", v.BODY))
+    h["plot"] = view.add_plot(MAIN_PLOT, "φ (°)", curves, height=170)
     h["plot_key"] = None
-    h["drawn_for"] = None  # the model the body-frame construction was drawn for
     return h
 
 
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
-    """Per frame only the pose, the wheels' roll and the trail change: the construction is drawn
-    in the body frame (children of /robot), so it is redrawn only when a parameter changes."""
+    """The car and its trail move; the construction and the plot change with the parameters."""
     m: Model = p.model
     s = STATE.view(state)
-    v.set_pose(h["robot"], s.x, s.y, s.psi)
-    for k, (bx, by), a, roll in zip(WHEELS, m.xy, m.steer, s.rolls, strict=True):
-        h["wheels"][k].set(float(bx), float(by), float(a), float(roll))
-    if h["drawn_for"] is not m:
-        h["drawn_for"] = m
-        _draw_construction(h, p, m)
-    if history is not None and len(history) >= 1:
-        h["trail"].update(history, history.states[:, :2])
+    wheels = zip(WHEELS, m.xy[:, 0], m.xy[:, 1], m.steer, s.rolls, strict=True)
+    v.draw_vehicle(h, (s.x, s.y, s.psi), wheels, m, lambda: _draw_construction(h, p, m), history)
     key = (p.wheelbase, p.track, p.ackermann)
     if h["plot_key"] != key:
         h["plot_key"] = key
@@ -308,11 +277,9 @@ def _draw_construction(h: dict[str, Any], p: Params, md: Model) -> None:
     other, and the velocity and scrub arrows, in the body frame (rear-axle midpoint origin)."""
     m = md.mismatch
     l, hh = p.wheelbase, 0.5 * p.track
-    w = hh + 0.12
-    corners = [(-0.25, -w), (l + 0.25, -w), (l + 0.25, w), (-0.25, w)]
-    rect = [[corners[i], corners[(i + 1) % 4]] for i in range(4)]
     axles = [[(0.0, -hh), (0.0, hh)], [(l, -hh), (l, hh)]]
-    v.set_segments(h["chassis"], np.array(rect + axles), z=WHEEL_RADIUS + 0.05)
+    outline = np.concatenate([v.rect_segments(-0.25, l + 0.25, hh + 0.12), axles])
+    v.set_segments(h["chassis"], outline, z=WHEEL_RADIUS + 0.05)
 
     # where each front axle line crosses the rear axle line (body y), clamped
     crossings: list[float | None] = []
@@ -338,11 +305,7 @@ def _draw_construction(h: dict[str, Any], p: Params, md: Model) -> None:
         t0, t1 = min(t0, -3.0), max(t1, 3.0)
     v.set_segments(h["axles"], np.array([[(0.0, t0), (0.0, t1)], *front_segs]))
 
-    h["marker"].visible = h["label"].visible = h["circle"].visible = icr is not None
-    if icr is not None:
-        h["marker"].position = (0.0, icr, 0.11)
-        h["label"].position = (0.0, icr, 0.4)
-        v.set_polyline(h["circle"], v.circle_points(0.0, icr, abs(icr), 120), z=0.005)
+    h["icr"].show(None if icr is None else (0.0, icr))
 
     gap = m.rear_axle_gap
     show_cross = gap is not None and gap > 1e-6
@@ -363,7 +326,7 @@ def _draw_construction(h: dict[str, Any], p: Params, md: Model) -> None:
         h["meet"].position = (*meet, 0.08)
         h["meet_label"].position = (*meet, 0.45)
 
-    normals = np.column_stack([-np.sin(md.steer), np.cos(md.steer)])
+    normals = v.heading_normal(md.steer)
     v.set_arrows(h["vel"], md.xy, ARROW_SCALE * md.vel, z=0.06)
     v.set_arrows(h["slip"], md.xy, SLIP_SCALE * md.side[:, None] * normals, z=0.08)
     h["slip"].visible = bool(np.max(np.abs(md.side)) > 1e-6)
@@ -384,25 +347,16 @@ def _check_meet(traj: Trajectory, rerun: Rerun) -> CheckResult:
     miss = abs((h + l * _cot(fi)) - (-h + l * _cot(fo)))
     worst_slip = max(float(np.max(np.abs(traj.readouts[f"slip_{k}"]))) for k in WHEELS)
     ok = abs(rel) < 1e-9 and miss < 1e-9 and worst_slip < 1e-9
-    return CheckResult(
-        ok,
-        f"relation error {rel:.1e}, lines miss by {miss:.1e} m, max slip {worst_slip:.1e} rad",
-        "cot φ_o − cot φ_i = d/l, lines meet (< 1e-9), no slip",
-    )
+    got = f"relation error {rel:.1e}, lines miss by {miss:.1e} m, max slip {worst_slip:.1e} rad"
+    return CheckResult(ok, got, "cot φ_o − cot φ_i = d/l, lines meet (< 1e-9), no slip")
 
 
 def _path_slip(traj: Trajectory, k: str) -> np.ndarray:
     """Side-slip angle of wheel k measured from the integrated path (central differences)."""
     m: Model = traj.params.model
-    (bx, by), a = m.xy[WHEELS.index(k)], m.steer[WHEELS.index(k)]
-    x, y, psi = traj.state("x"), traj.state("y"), traj.state("psi")
-    px = x + np.cos(psi) * bx - np.sin(psi) * by
-    py = y + np.sin(psi) * bx + np.cos(psi) * by
-    dt = traj.t[2:] - traj.t[:-2]
-    vx, vy = (px[2:] - px[:-2]) / dt, (py[2:] - py[:-2]) / dt
-    head = psi[1:-1] + a
-    along = vx * np.cos(head) + vy * np.sin(head)
-    side = -vx * np.sin(head) + vy * np.cos(head)
+    i, x, y, psi = WHEELS.index(k), traj.state("x"), traj.state("y"), traj.state("psi")
+    vel = paths.central_velocity(paths.body_point_path(x, y, psi, *m.xy[i]), traj.t)
+    along, side = paths.along_side(vel, psi[1:-1] + m.steer[i])
     return np.arctan2(side, along)
 
 
@@ -410,20 +364,18 @@ def _check_scrub(traj: Trajectory, rerun: Rerun) -> CheckResult:
     p = traj.params
     meas = {k: float(np.median(_path_slip(traj, k))) for k in WHEELS}
     read = {k: _last(traj, f"slip_{k}") for k in WHEELS}
-    front = max(abs(meas["fl"]), abs(meas["fr"]))
-    rear = max(abs(meas["rl"]), abs(meas["rr"]))
+    front, rear = max(abs(meas["fl"]), abs(meas["fr"])), max(abs(meas["rl"]), abs(meas["rr"]))
     agree = max(abs(meas[k] - read[k]) for k in WHEELS)
     bigger = readouts(traj.states[-1], p.replace(steer=2.0 * p.steer))
     front2 = max(abs(bigger["slip_fl"]), abs(bigger["slip_fr"]))
     gap = _last(traj, "rear_axle_gap")
     ok = front > math.radians(0.2) and rear < 1e-6 and agree < 1e-5 and front2 > 1.5 * front
-    ok = ok and gap > 0.05
-    return CheckResult(
-        ok,
+    want = "front slip > 0.2° and matches, rear 0, grows with φ, lines miss"
+    got = (
         f"front slip {math.degrees(front):.3f}° (path) vs readout, diff {agree:.1e} rad; rear "
-        f"{rear:.1e}; at 2φ: {math.degrees(front2):.3f}°; gap {gap:.3f} m",
-        "front slip > 0.2° and matches, rear 0, grows with φ, lines miss",
+        f"{rear:.1e}; at 2φ: {math.degrees(front2):.3f}°; gap {gap:.3f} m"
     )
+    return CheckResult(ok and gap > 0.05, got, want)
 
 
 def _check_mirror(traj: Trajectory, rerun: Rerun) -> CheckResult:
@@ -437,41 +389,31 @@ def _check_mirror(traj: Trajectory, rerun: Rerun) -> CheckResult:
         abs(_last(other, "phi_left") + _last(traj, "phi_right")),
     )
     worst = max(dx, dy, dpsi, ds)
-    return CheckResult(
-        worst < 1e-9,
-        f"max mismatch of mirrored run {worst:.1e}",
-        "x equal, y, ψ, angles and slips mirrored (< 1e-9)",
-    )
+    got = f"max mismatch of mirrored run {worst:.1e}"
+    return CheckResult(worst < 1e-9, got, "x equal, y, ψ, angles and slips mirrored (< 1e-9)")
 
 
+# fmt: off
 CHECKS = (
-    Check(
-        "true Ackermann: one C",
-        "Set Ackermann 100 %, l = 1.7 m, d = 1.1 m, φ = 28°: all four axle lines meet at C on "
-        "the rear axle line, cot φ_o − cot φ_i equals d/l = 0.647 (not the slide's printed "
-        "cot φ_i − cot φ_o) and no magenta scrub arrows appear.",
-        {"wheelbase": 1.7, "track": 1.1, "steer": math.radians(28), "ackermann": 100.0},
-        1.0,
-        _check_meet,
-    ),
-    Check(
-        "parallel steering scrubs",
-        "Set Ackermann 0 % (parallel) at φ = 15°: the front axle lines miss each other on the "
-        "rear axle line, the front wheels slip sideways (magenta arrows, about 1.4°), and the slip "
-        "grows when you steer to 30°.",
-        {"wheelbase": 1.4, "track": 0.9, "steer": math.radians(15), "ackermann": 0.0},
-        1.0,
-        _check_scrub,
-    ),
-    Check(
-        "right mirrors left",
-        "At 60 % Ackermann steer +22° and then −22°: the path, angles and slips are mirror "
-        "images (left and right wheels swap roles).",
-        {"wheelbase": 1.3, "track": 0.9, "steer": math.radians(22), "ackermann": 60.0},
-        3.0,
-        _check_mirror,
-    ),
+    Check("true Ackermann: one C",
+          "Set Ackermann 100 %, l = 1.7 m, d = 1.1 m, φ = 28°: all four axle lines meet at C on "
+          "the rear axle line, cot φ_o − cot φ_i equals d/l = 0.647 (not the slide's printed "
+          "cot φ_i − cot φ_o) and no magenta scrub arrows appear.",
+          {"wheelbase": 1.7, "track": 1.1, "steer": math.radians(28), "ackermann": 100.0}, 1.0,
+          _check_meet),
+    Check("parallel steering scrubs",
+          "Set Ackermann 0 % (parallel) at φ = 15°: the front axle lines miss each other on the "
+          "rear axle line, the front wheels slip sideways (magenta arrows, about 1.4°), and the "
+          "slip grows when you steer to 30°.",
+          {"wheelbase": 1.4, "track": 0.9, "steer": math.radians(15), "ackermann": 0.0}, 1.0,
+          _check_scrub),
+    Check("right mirrors left",
+          "At 60 % Ackermann steer +22° and then −22°: the path, angles and slips are mirror "
+          "images (left and right wheels swap roles).",
+          {"wheelbase": 1.3, "track": 0.9, "steer": math.radians(22), "ackermann": 60.0}, 3.0,
+          _check_mirror),
 )
+# fmt: on
 
 
 # --------------------------------------------------------------------------- actions

@@ -69,6 +69,7 @@ import numpy as np
 from wmr_lab import view as v
 from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics import kinematics as kin
+from wmr_lab.physics import paths
 
 WHEEL_RADIUS = 0.2  # m, every wheel
 WHEEL_WIDTH = 0.08  # m
@@ -106,7 +107,7 @@ READOUTS = (
     Readout("rate_right", "Rear-right wheel rate θ̇_r", "rad/s"),
     Readout("rate_right_needed", "θ̇_r needed for one C", "rad/s"),
     Readout("slip_speed", "Right-rear slip r θ̇_r − v_contact", "m/s", 4),
-    Readout("slip_ratio", "Right-rear slip ratio λ", "", 4),
+    Readout("slip_ratio", "Right-rear slip ratio λ", digits=4),
     Readout("rear_radius", "Centre C′ the rear wheels imply", "m"),
     Readout("psi", "Heading ψ", "rad", 2, "°", 180 / math.pi),
 )
@@ -184,16 +185,9 @@ def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
 # --------------------------------------------------------------------------- view
 def build(view: Any, p: Params) -> dict[str, Any]:
     sc = view.scene
-    h: dict[str, Any] = {"robot": sc.add_frame("/robot", show_axes=False)}
-    h["chassis"] = v.add_segments(sc, "/robot/chassis", 2, color=v.BODY, thickness=7.0)
+    h = v.add_vehicle(sc, WHEELS, WHEEL_RADIUS, WHEEL_WIDTH, chassis=2, thickness=7.0)
     h["seat"] = v.add_body(sc, "/robot/seat", 0.3, 0.22, 0.12, position=(0.0, 0.0, 0.32))
-    h["wheels"] = {
-        k: v.add_wheel(sc, f"/robot/wheel_{k}", WHEEL_RADIUS, WHEEL_WIDTH) for k in WHEELS
-    }
-    h["axles"] = v.add_segments(sc, "/robot/icr/axle_lines", 3, thickness=2.0)
-    h["circle"] = v.add_polyline(sc, "/robot/icr/circle", color=v.ICR, thickness=1.5, z=0.005)
-    h["marker"] = v.add_marker(sc, "/robot/icr/C", radius=0.09)
-    h["label"] = v.add_label(sc, "/robot/icr/C_label", "C", (0.0, 0.0, 0.35))
+    h |= v.add_icr_marks(sc, "/robot/icr", radius=0.09, label_z=0.35)
     h["vel"] = v.add_arrows(sc, "/robot/icr/velocities", 3, radius=0.025)
     h["construct"] = v.add_segments(sc, "/robot/icr/construction", 1, color=v.GHOST, thickness=1.5)
     h["slip"] = v.add_arrows(sc, "/robot/icr/slip", 1, color=v.SLIP, radius=0.035)
@@ -201,23 +195,16 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["c2_label"] = v.add_label(sc, "/robot/icr/C2_label", "C′ (rear wheels)", (0.0, 0.0, 0.35))
     h["c2_line"] = v.add_segments(sc, "/robot/icr/C2_line", 1, color=v.SLIP, thickness=2.0)
     h["trail"] = v.add_trail(sc, "/icr/trail")
-    h["drawn_for"] = None  # the model the body-frame construction was drawn for
     return h
 
 
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
-    """Per frame only the pose, the wheels' roll and the trail change: everything else is drawn
-    in the body frame (children of /robot), so it is redrawn only when a parameter changes."""
+    """The robot and its trail move; all else is in the body frame and changes with a parameter."""
     m: Model = p.model
     s = STATE.view(state)
-    v.set_pose(h["robot"], s.x, s.y, s.psi)
-    for k, roll in zip(WHEELS, s.roll, strict=True):
-        h["wheels"][k].set(*m.body[k], p.steer if k == "front" else 0.0, float(roll))
-    if h["drawn_for"] is not m:
-        h["drawn_for"] = m
-        _draw_construction(h, p, m)
-    if history is not None and len(history) >= 1:
-        h["trail"].update(history, history.states[:, :2])
+    rows = zip(WHEELS, s.roll, strict=True)
+    wheels = [(k, *m.body[k], p.steer if k == "front" else 0.0, roll) for k, roll in rows]
+    v.draw_vehicle(h, (s.x, s.y, s.psi), wheels, m, lambda: _draw_construction(h, p, m), history)
 
 
 def _line_to(c: np.ndarray, tips: list[np.ndarray]) -> np.ndarray:
@@ -234,8 +221,7 @@ def _draw_construction(h: dict[str, Any], p: Params, m: Model) -> None:
     chassis = np.array([[[0.0, 0.0], [wb, 0.0]], [[0.0, -half], [0.0, half]]])
     v.set_segments(h["chassis"], chassis, z=WHEEL_RADIUS + 0.05)
     e, n = np.array([1.0, 0.0]), np.array([0.0, 1.0])
-    ef = np.array([math.cos(p.steer), math.sin(p.steer)])
-    nf = np.array([-math.sin(p.steer), math.cos(p.steer)])
+    ef, nf = v.heading_unit(p.steer), v.heading_normal(p.steer)
     pt = {k: np.array(b) for k, b in m.body.items()}
     icr = v.clamp_far(kin.bicycle_icr(0.0, 0.0, 0.0, p.steer, wb), FAR)
     c = None if icr is None else np.array(icr)
@@ -249,12 +235,7 @@ def _draw_construction(h: dict[str, Any], p: Params, m: Model) -> None:
     front_seg = v.axle_segment(pt["front"], nf, c)
     v.set_segments(h["axles"], np.array([rear_seg, front_seg, front_seg]))
 
-    h["marker"].visible = h["label"].visible = h["circle"].visible = c is not None
-    if c is not None:
-        h["marker"].position = (float(c[0]), float(c[1]), 0.09)
-        h["label"].position = (float(c[0]), float(c[1]), 0.35)
-        r = float(np.linalg.norm(c))
-        v.set_polyline(h["circle"], v.circle_points(float(c[0]), float(c[1]), r, 120), z=0.005)
+    h["icr"].show(c)
 
     w, k = m.speeds, ARROW_SCALE
     starts = np.array([pt["front"], pt["left"], pt["right"]])
@@ -285,19 +266,14 @@ def _draw_construction(h: dict[str, Any], p: Params, m: Model) -> None:
 
 
 # --------------------------------------------------------------------------- checks
-def _central_velocity(path: np.ndarray, t: np.ndarray) -> np.ndarray:
-    return (path[2:] - path[:-2]) / (t[2:] - t[:-2])[:, None]
-
-
 def _contact_velocities(traj: Trajectory) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Each wheel's contact point along the integrated path (interior samples) and its velocity
     by central differences."""
     x, y, psi = traj.state("x"), traj.state("y"), traj.state("psi")
-    c, s = np.cos(psi), np.sin(psi)
     out = {}
     for k, (bx, by) in traj.params.model.body.items():
-        path = np.column_stack([x + c * bx - s * by, y + s * bx + c * by])
-        out[k] = (path[1:-1], _central_velocity(path, traj.t))
+        path = paths.body_point_path(x, y, psi, bx, by)
+        out[k] = (path[1:-1], paths.central_velocity(path, traj.t))
     return out
 
 
@@ -318,18 +294,9 @@ def _check_perpendicular(traj: Trajectory, rerun: Rerun) -> CheckResult:
     )
 
 
-def _fit_circle(xy: np.ndarray) -> tuple[float, float, float]:
-    """Algebraic least-squares circle through points: x² + y² + a x + b y + c = 0."""
-    a = np.column_stack([xy[:, 0], xy[:, 1], np.ones(len(xy))])
-    rhs = -(xy[:, 0] ** 2 + xy[:, 1] ** 2)
-    (aa, bb, cc), *_ = np.linalg.lstsq(a, rhs, rcond=None)
-    cx, cy = -aa / 2, -bb / 2
-    return cx, cy, math.sqrt(cx * cx + cy * cy - cc)
-
-
 def _check_radius(traj: Trajectory, rerun: Rerun) -> CheckResult:
     p = traj.params
-    _, _, r_fit = _fit_circle(traj.states[:, :2])
+    _, _, r_fit = paths.fit_circle(traj.states[:, :2])
     # the side of the centre: sign of the heading change
     psi = traj.state("psi")
     r_fit *= math.copysign(1.0, psi[-1] - psi[0]) * math.copysign(1.0, p.speed)
@@ -345,8 +312,8 @@ def _check_detuned(traj: Trajectory, rerun: Rerun) -> CheckResult:
     slips = {}
     for k, (_, vel) in _contact_velocities(traj).items():
         head = psi + p.steer if k == "front" else psi
-        along = vel[:, 0] * np.cos(head) + vel[:, 1] * np.sin(head)
-        tread = WHEEL_RADIUS * _central_velocity(traj.state(f"roll_{k}")[:, None], traj.t)[:, 0]
+        along, _ = paths.along_side(vel, head)
+        tread = WHEEL_RADIUS * paths.central_velocity(traj.state(f"roll_{k}"), traj.t)
         slips[k] = float(np.max(np.abs(tread - along)))
     right = float(np.median(traj.readouts["slip_speed"]))
     expected_right = p.detune / 100.0 * p.model.speeds.v_right
@@ -356,12 +323,9 @@ def _check_detuned(traj: Trajectory, rerun: Rerun) -> CheckResult:
         and abs(slips["right"] - abs(expected_right)) < 1e-4
         and abs(right - expected_right) < 1e-9
     )
-    return CheckResult(
-        ok,
-        f"slip front {slips['front']:.1e}, left {slips['left']:.1e}, right {slips['right']:.4f} "
-        f"m/s (readout {right:.4f})",
-        f"front 0, left 0 (< 1e-4), right {abs(expected_right):.4f} m/s",
-    )
+    got = f"slip front {slips['front']:.1e}, left {slips['left']:.1e}, right {slips['right']:.4f} "
+    got += f"m/s (readout {right:.4f})"
+    return CheckResult(ok, got, f"front 0, left 0 (< 1e-4), right {abs(expected_right):.4f} m/s")
 
 
 def _check_straight(traj: Trajectory, rerun: Rerun) -> CheckResult:
@@ -370,11 +334,8 @@ def _check_straight(traj: Trajectory, rerun: Rerun) -> CheckResult:
     dy = float(np.max(np.abs(traj.state("y"))))
     finite = all(np.all(np.isfinite(traj.readouts[k])) for k in ("yaw_rate", "rate_front"))
     ok = no_icr and dpsi < 1e-12 and dy < 1e-12 and finite
-    return CheckResult(
-        ok,
-        f"ICR {'none' if no_icr else 'reported'}, max|ψ| = {dpsi:.1e}, max|y| = {dy:.1e}",
-        "no ICR, ψ and y stay 0",
-    )
+    got = f"ICR {'none' if no_icr else 'reported'}, max|ψ| = {dpsi:.1e}, max|y| = {dy:.1e}"
+    return CheckResult(ok, got, "no ICR, ψ and y stay 0")
 
 
 CHECKS = (

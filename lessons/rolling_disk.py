@@ -308,12 +308,9 @@ def _check_constraint(traj: Trajectory, rerun: Rerun) -> CheckResult:
     travelled = float(np.sum(np.hypot(np.diff(traj.state("x")), np.diff(traj.state("y")))))
     turned = float(traj.state("phi")[-1] - traj.state("phi")[0])
     ok = r_path < 1e-9 and r_read < 1e-9 and travelled > 4.0 and turned > 3.0
-    return CheckResult(
-        ok,
-        f"max |residual| {r_path:.1e} (path), {r_read:.1e} (readout); "
-        f"rolled {travelled:.2f} m, turned {turned:.2f} rad",
-        "< 1e-9 m/s while rolling > 4 m and turning > 3 rad",
-    )
+    got = f"max |residual| {r_path:.1e} (path), {r_read:.1e} (readout); "
+    got += f"rolled {travelled:.2f} m, turned {turned:.2f} rad"
+    return CheckResult(ok, got, "< 1e-9 m/s while rolling > 4 m and turning > 3 rad")
 
 
 def _check_park(traj: Trajectory, rerun: Rerun) -> CheckResult:

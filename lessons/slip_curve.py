@@ -146,22 +146,22 @@ PARAMS = (
 
 READOUTS = (
     Readout("status", "Status"),
-    Readout("lam", "Slip λ", "", 4),
-    Readout("mu", "μ(λ)", "", 4),
+    Readout("lam", "Slip λ", digits=4),
+    Readout("mu", "μ(λ)", digits=4),
     Readout("force", "Tractive force F_t", "N", 2),
-    Readout("traction_ratio", "F_t / (μ* N)", "", 3),
+    Readout("traction_ratio", "F_t / (μ* N)"),
     Readout("omega_star", "ω* = v/r", "rad/s", 2),
     Readout("theta_dot", "Wheel rate θ̇", "rad/s", 2),
-    Readout("v", "Ground speed v", "m/s", 3),
+    Readout("v", "Ground speed v", "m/s"),
     Readout("wheel_torque", "Torque at the wheel", "N m", 2),
-    Readout("lam_heading", "Heading for λ", "", 4),
-    Readout("lam_steady", "Steady λ from rolling", "", 4),
+    Readout("lam_heading", "Heading for λ", digits=4),
+    Readout("lam_steady", "Steady λ from rolling", digits=4),
     Readout("max_torque", "Max steady torque", "N m", 2),
     Readout("peak_torque", "μ* N r", "N m", 2),
-    Readout("lam_star", "Peak slip λ*", "", 4),
-    Readout("mu_star", "Peak μ*", "", 4),
-    Readout("lam_target", "Traction control target λ_t", "", 4),
-    Readout("k", "k = J / (M r²)", "", 3),
+    Readout("lam_star", "Peak slip λ*", digits=4),
+    Readout("mu_star", "Peak μ*", digits=4),
+    Readout("lam_target", "Traction control target λ_t", digits=4),
+    Readout("k", "k = J / (M r²)"),
     Readout("normal", "Normal load N", "N", 1),
 )
 
@@ -172,7 +172,8 @@ _GRID = np.concatenate([np.linspace(0.0, 0.999, 1500), 1.0 - np.logspace(-3, -10
 
 
 def _roots(wp: WheelParams, curve: Burckhardt, tau: float) -> tuple[float, ...]:
-    """All roots of T(lambda) = tau on [0, 1), ascending (T = wmr_lab.physics.wheel.steady_torque)."""
+    """All roots of T(lambda) = tau on [0, 1), ascending
+    (T = wmr_lab.physics.wheel.steady_torque)."""
     t = steady_torque(_GRID, wp, curve) - tau
     idx = np.nonzero(np.diff(np.signbit(t)))[0]
     out = []

@@ -28,12 +28,11 @@ A controller (or a driver) that reacts to the trailer's position sees it go the 
 first. With the hitch on the axle (a = 0) the hitch only moves forward and the trailer follows
 without a wrong-way phase; with the hitch ahead (a < 0) it swings left with the tractor.
 
-The plot shows the trailer axle's lateral displacement (the world Y axis, which is the initial
-heading frame: the rig starts aligned along X) right after the steering step, and the
-readouts give the wrong-way dip's size and how long it lasts, both predicted
-(wmr_lab.physics.kinematics.trailer_wrong_way, a fine-step simulation) and measured from this run.
-It is small (centimetres) because it grows only like t² while the tractor's own turn soon
-dominates: raise a, shorten L_t or steer harder to see it grow.
+The plot shows the trailer axle's lateral displacement (world Y, the initial heading frame: the rig
+starts aligned along X) right after the steering step, and the readouts give the wrong-way dip's
+size and duration, both predicted (wmr_lab.physics.kinematics.trailer_wrong_way, a fine-step
+simulation) and measured from this run. It is small (centimetres) because it grows only like t²
+while the tractor's own turn soon dominates: raise a, shorten L_t or steer harder to see it grow.
 
 ## Reversing and jackknife
 
@@ -49,10 +48,9 @@ stop θ from growing (wmr_lab.physics.kinematics.jackknife_angle):
 ## What you see
 
 - blue tractor and purple trailer (outlines), the hitch (yellow ball);
-- grey lines: the axle lines (tractor rear and front, trailer); red sphere C₀: the tractor's
-  ICR; purple sphere C₁: the trailer's, where its axle line meets the line from C₀ through the
-  hitch (the hitch moves perpendicular to C₀H, and the trailer turns about a point on its
-  axle line);
+- grey lines: the axle lines (tractor rear and front, trailer); red sphere C₀: the tractor's ICR;
+  purple sphere C₁: the trailer's, where its axle line meets the line from C₀ through the hitch (the
+  hitch moves perpendicular to C₀H, and the trailer turns about a point on its axle line);
 - orange trail: the tractor's rear axle; purple trail: the trailer axle.
 
 Source: A. Ghosal, *Robotics: basics and advanced concepts*, NPTEL 2020, slide 14.
@@ -135,12 +133,12 @@ class Phase(IntEnum):
 READOUTS = (
     Readout("status", "Status"),
     degrees_readout("steer_now", "Steering angle now", 1),
-    degrees_readout("hitch", "Hitch angle θ = ψ₀ − ψ₁", 2),
+    degrees_readout("hitch", "Hitch angle θ = ψ₀ − ψ₁"),
     Readout("lateral", "Trailer axle lateral Y₁", "m", 4),
     Readout("ww_size_pred", "Wrong-way dip, predicted", "m", 4),
-    Readout("ww_time_pred", "Wrong-way duration, predicted", "s", 3),
+    Readout("ww_time_pred", "Wrong-way duration, predicted", "s"),
     Readout("ww_size", "Wrong-way dip, measured", "m", 4),
-    Readout("ww_time", "Wrong-way duration, measured", "s", 3),
+    Readout("ww_time", "Wrong-way duration, measured", "s"),
     degrees_readout("jackknife", "Jackknife angle θ_jk", 1),
     Readout("icr_radius", "Tractor turning radius l cot φ", "m", 2),
 )
@@ -243,8 +241,7 @@ def _status(s: Any, p: Params, theta: float) -> str:
 
 def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
     s, pred = STATE.view(state), p.model.wrong_way
-    phi = steer_at(s.t, p)
-    theta = kin.hitch_angle(rig_of(state))
+    phi, theta = steer_at(s.t, p), kin.hitch_angle(rig_of(state))
     measured = s.ww_phase >= Phase.WRONG_WAY  # under way or decided; before that: not known
     radius = kin.bicycle_turning_radius(phi, p.wheelbase)
     return {
@@ -262,33 +259,18 @@ def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- view
-def _rect(x0: float, x1: float, half: float) -> np.ndarray:
-    c = [(x0, -half), (x1, -half), (x1, half), (x0, half)]
-    return np.array([[c[i], c[(i + 1) % 4]] for i in range(4)])
-
-
 def build(view: Any, p: Params) -> dict[str, Any]:
     sc = view.scene
-    h: dict[str, Any] = {"robot": sc.add_frame("/robot", show_axes=False)}
-    h["body"] = v.add_segments(sc, "/robot/outline", 6, color=v.BODY, thickness=6.0)
+    h = v.add_vehicle(sc, ("rl", "rr", "fl", "fr"), WHEEL_RADIUS, WHEEL_WIDTH, chassis=6)
     h["cab"] = v.add_body(sc, "/robot/cab", 1.2, 1.7, 1.2, color=v.BODY)
     h["hitch"] = v.add_marker(sc, "/robot/hitch", color=HITCH_COLOR, radius=0.15)
-
-    def wheel(name: str) -> Any:
-        return v.add_wheel(sc, name, WHEEL_RADIUS, WHEEL_WIDTH)
-
-    h["wheels"] = {k: wheel(f"/robot/wheel_{k}") for k in ("rl", "rr", "fl", "fr")}
-    h["trailer"] = sc.add_frame("/robot_trailer", show_axes=False)
-    h["trailer_body"] = v.add_segments(
-        sc, "/robot_trailer/outline", 5, color=TRAILER_COLOR, thickness=6.0
+    h["trailer"] = v.add_vehicle(
+        sc, ("l", "r"), WHEEL_RADIUS, WHEEL_WIDTH, 5, name="/robot_trailer", color=TRAILER_COLOR
     )
-    h["trailer_wheels"] = {k: wheel(f"/robot_trailer/wheel_{k}") for k in ("l", "r")}
     h["axles"] = v.add_segments(sc, "/icr/axle_lines", 3, thickness=2.0)
     h["construct"] = v.add_segments(sc, "/icr/hitch_line", 1, color=v.GHOST, thickness=1.5)
-    h["c0"] = v.add_marker(sc, "/icr/C0", radius=0.2)
-    h["c0_label"] = v.add_label(sc, "/icr/C0_label", "C₀ tractor", (0.0, 0.0, 0.6))
-    h["c1"] = v.add_marker(sc, "/icr/C1", color=TRAILER_COLOR, radius=0.2)
-    h["c1_label"] = v.add_label(sc, "/icr/C1_label", "C₁ trailer", (0.0, 0.0, 1.3))
+    h["c0"] = v.add_icr(sc, "/icr/C0", "C₀ tractor", 0.2, 0.6, circle=False)
+    h["c1"] = v.add_icr(sc, "/icr/C1", "C₁ trailer", 0.2, 1.3, TRAILER_COLOR, circle=False)
     h["trail0"] = v.add_trail(sc, "/trails/tractor", color=v.TRAIL, thickness=3.0)
     h["trail1"] = v.add_trail(sc, "/trails/trailer", color=TRAILER_COLOR, thickness=3.0)
     zoomed = (("trailer axle Y₁ (m)", TRAILER_COLOR),)
@@ -296,14 +278,6 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     both = (("tractor rear axle (m)", v.TRAIL), ("trailer axle (m)", TRAILER_COLOR))
     h["whole"] = view.add_plot("Lateral Y, whole run", "t (s)", both, y_label="m", height=150)
     return h
-
-
-def _unit(a: float) -> np.ndarray:
-    return np.array([math.cos(a), math.sin(a)])
-
-
-def _normal(a: float) -> np.ndarray:
-    return np.array([-math.sin(a), math.cos(a)])
 
 
 Point = tuple[float, float]
@@ -317,8 +291,8 @@ def icrs(state: np.ndarray, p: Params, phi: float) -> tuple[Point | None, Point 
     c0 = kin.bicycle_icr(x0, y0, psi0, phi, p.wheelbase)
     hitch = np.asarray(kin.hitch_position(rig, p.model.rig), dtype=float)
     axle = np.asarray(kin.trailer_axle_position(rig, p.model.rig), dtype=float)
-    d = _normal(psi0) if c0 is None else hitch - np.asarray(c0, dtype=float)
-    d, n1 = d / float(np.linalg.norm(d)), _normal(psi1)
+    d = v.heading_normal(psi0) if c0 is None else hitch - np.asarray(c0, dtype=float)
+    d, n1 = d / float(np.linalg.norm(d)), v.heading_normal(psi1)
     det = float(n1[0] * d[1] - n1[1] * d[0])  # axle + s n1 = hitch + u d
     if abs(det) < 1e-9:  # parallel: the trailer translates
         return c0, None
@@ -340,52 +314,44 @@ def _zoom_window(t: np.ndarray, state: np.ndarray, p: Params) -> np.ndarray | No
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
     x0, y0, psi0, psi1 = rig = rig_of(state)
     phi = steer_at(STATE.view(state).t, p)
-    l, a, lt = p.wheelbase, p.hitch_offset, p.trailer_length
-    zb = WHEEL_RADIUS + 0.35
+    l, a, lt, zb = p.wheelbase, p.hitch_offset, p.trailer_length, WHEEL_RADIUS + 0.35
 
     v.set_pose(h["robot"], x0, y0, psi0)
+    body = v.rect_segments(min(-0.6, -a - 0.2), l + 0.7, HALF_TRACK - 0.2)
     hitch_bar = np.array([[(0.0, 0.0), (-a, 0.0)]] * 2)
-    outline = np.concatenate([_rect(min(-0.6, -a - 0.2), l + 0.7, HALF_TRACK - 0.2), hitch_bar])
-    v.set_segments(h["body"], outline, z=zb)
+    v.set_segments(h["chassis"], np.concatenate([body, hitch_bar]), z=zb)
     h["cab"].position = (l - 0.1, 0.0, zb + 0.5)
     h["hitch"].position = (-a, 0.0, zb)
-    for k, x, y, steer in (
-        ("rl", 0.0, HALF_TRACK, 0.0), ("rr", 0.0, -HALF_TRACK, 0.0),
-        ("fl", l, HALF_TRACK, phi), ("fr", l, -HALF_TRACK, phi),
-    ):  # fmt: skip
-        h["wheels"][k].set(x, y, steer, 0.0)
+    side = {"l": HALF_TRACK, "r": -HALF_TRACK}  # a wheel name's last letter
+    for k, wheel in h["wheels"].items():  # rl, rr, fl, fr: the front ones steer
+        wheel.set(l if k[0] == "f" else 0.0, side[k[-1]], phi if k[0] == "f" else 0.0, 0.0)
 
     hitch = np.asarray(kin.hitch_position(rig, p.model.rig), dtype=float)
-    v.set_pose(h["trailer"], float(hitch[0]), float(hitch[1]), psi1)
+    trailer = h["trailer"]
+    v.set_pose(trailer["robot"], float(hitch[0]), float(hitch[1]), psi1)
     tow_bar = [[(0.0, 0.0), (-lt, 0.0)]]
-    body = np.concatenate([_rect(-lt - 0.9, -min(1.0, 0.4 * lt), HALF_TRACK - 0.1), tow_bar])
-    v.set_segments(h["trailer_body"], body, z=zb - 0.05)
-    h["trailer_wheels"]["l"].set(-lt, HALF_TRACK, 0.0, 0.0)
-    h["trailer_wheels"]["r"].set(-lt, -HALF_TRACK, 0.0, 0.0)
+    body = v.rect_segments(-lt - 0.9, -min(1.0, 0.4 * lt), HALF_TRACK - 0.1)
+    v.set_segments(trailer["chassis"], np.concatenate([body, tow_bar]), z=zb - 0.05)
+    for k, wheel in trailer["wheels"].items():
+        wheel.set(-lt, side[k], 0.0, 0.0)
 
-    # axle lines and ICRs
-    limit = FAR + math.hypot(x0, y0)
+    limit = FAR + math.hypot(x0, y0)  # axle lines and ICRs; a farther ICR is at infinity
     c0, c1 = (v.clamp_far(c, limit) for c in icrs(state, p, phi))
     c0a, c1a = (None if c is None else np.array(c) for c in (c0, c1))
-    p0 = np.array([x0, y0])
-    axle1 = np.asarray(STATE.view(state).axle, dtype=float)
-    lines = ((p0, psi0, c0a), (p0 + l * _unit(psi0), psi0 + phi, c0a), (axle1, psi1, c1a))
-    segs = [v.axle_segment(q, _normal(heading), c, half=3.0) for q, heading, c in lines]
+    p0, axle1 = np.array([x0, y0]), np.asarray(STATE.view(state).axle, dtype=float)
+    lines = ((p0, psi0, c0a), (p0 + l * v.heading_unit(psi0), psi0 + phi, c0a), (axle1, psi1, c1a))
+    segs = [v.axle_segment(q, v.heading_normal(heading), c, half=3.0) for q, heading, c in lines]
     v.set_segments(h["axles"], np.array(segs))  # tractor rear and front, trailer
     far_end = c0a if c0a is not None else c1a
     h["construct"].visible = far_end is not None
     if far_end is not None:
         v.set_segments(h["construct"], np.array([[hitch, far_end]]), z=0.025)
-    for key, c, z in (("c0", c0, 0.6), ("c1", c1, 1.3)):
-        h[key].visible = h[f"{key}_label"].visible = c is not None
-        if c is not None:
-            h[key].position = (c[0], c[1], 0.2)
-            h[f"{key}_label"].position = (c[0], c[1], z)
+    h["c0"].show(c0)
+    h["c1"].show(c1)
 
     if history is None or len(history) < 2:
         return
-    states, t = history.states, history.t
-    y1 = states[:, STATE["y1"]]
+    states, t, y1 = history.states, history.t, history.states[:, STATE["y1"]]
     h["trail0"].update(history, states[:, :2])  # x0, y0
     h["trail1"].update(history, states[:, STATE["axle"]])
     idx = np.unique(np.linspace(0, len(t) - 1, ZOOM_POINTS).astype(int))
@@ -398,9 +364,8 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
 # --------------------------------------------------------------------------- checks
 def _lateral_after_onset(traj: Trajectory) -> np.ndarray:
     """Trailer axle Y₁, signed toward the steering side, from the steering onset on."""
-    t_on = float(traj.params.step_time)
     sign = 1.0 if traj.params.steer > 0 else -1.0
-    return sign * traj.state("y1")[traj.t >= t_on - 1e-9]
+    return sign * traj.state("y1")[traj.t >= float(traj.params.step_time) - 1e-9]
 
 
 def _dip(traj: Trajectory) -> tuple[float, float]:
@@ -422,13 +387,11 @@ def _check_wrong_way(traj: Trajectory, rerun: Rerun) -> CheckResult:
         and abs(dur - pred.duration) < 0.02 * pred.duration
         and size2 > 2.0 * size
     )
-    return CheckResult(
-        ok,
-        f"first move {first:+.1e} m; dip {size * 100:.2f} cm for {dur:.3f} s "
-        f"(predicted {pred.size * 100:.2f} cm, {pred.duration:.3f} s); "
-        f"at a = {2 * p.hitch_offset:g} m: {size2 * 100:.2f} cm",
-        "first move < 0 (wrong way), measured ≈ predicted (2 %), dip grows with a",
-    )
+    got = f"first move {first:+.1e} m; dip {size * 100:.2f} cm for {dur:.3f} s "
+    got += f"(predicted {pred.size * 100:.2f} cm, {pred.duration:.3f} s); "
+    got += f"at a = {2 * p.hitch_offset:g} m: {size2 * 100:.2f} cm"
+    want = "first move < 0 (wrong way), measured ≈ predicted (2 %), dip grows with a"
+    return CheckResult(ok, got, want)
 
 
 def _check_no_wrong_way(traj: Trajectory, rerun: Rerun) -> CheckResult:
@@ -436,12 +399,9 @@ def _check_no_wrong_way(traj: Trajectory, rerun: Rerun) -> CheckResult:
     worst = [float(np.min(_lateral_after_onset(run))) for run in runs]
     sizes = [_dip(run)[0] for run in runs]
     ok = all(w > -1e-12 for w in worst) and sizes == [0.0, 0.0]
-    return CheckResult(
-        ok,
-        f"min Y₁ toward the steering: a = 0: {worst[0]:.1e} m, a = −0.5: {worst[1]:.1e} m; "
-        f"dips {sizes[0]:g}, {sizes[1]:g} m",
-        "Y₁ never opposite to the steering, dip 0",
-    )
+    got = f"min Y₁ toward the steering: a = 0: {worst[0]:.1e} m, a = −0.5: {worst[1]:.1e} m; "
+    got += f"dips {sizes[0]:g}, {sizes[1]:g} m"
+    return CheckResult(ok, got, "Y₁ never opposite to the steering, dip 0")
 
 
 def _check_jackknife(traj: Trajectory, rerun: Rerun) -> CheckResult:
@@ -450,43 +410,31 @@ def _check_jackknife(traj: Trajectory, rerun: Rerun) -> CheckResult:
     grows = bool(np.all(np.diff(theta) >= -1e-12))
     crossed = jk is not None and float(np.max(theta)) > jk
     stopped = traj.state("stopped")[-1] >= 0.5
-    return CheckResult(
-        grows and crossed and stopped,
-        f"|θ| grew monotonically: {grows}; max |θ| {math.degrees(float(np.max(theta))):.1f}°, "
-        f"θ_jk {'none' if jk is None else f'{math.degrees(jk):.1f}°'}; stopped: {stopped}",
-        "|θ| grows past θ_jk to 90°",
-    )
+    got = f"|θ| grew monotonically: {grows}; max |θ| {math.degrees(float(np.max(theta))):.1f}°, "
+    got += f"θ_jk {'none' if jk is None else f'{math.degrees(jk):.1f}°'}; stopped: {stopped}"
+    return CheckResult(grows and crossed and stopped, got, "|θ| grows past θ_jk to 90°")
 
 
 RIG = {"hitch_offset": 0.5, "wheelbase": 2.5, "trailer_length": 3.5}
 LEFT_STEP = {"speed": 2.0, "steer": math.radians(20), "step_time": 0.5}
 
+# fmt: off
 CHECKS = (
-    Check(
-        "wrong way first",
-        "Hitch behind the axle (a = 0.5 m, l = 2.5 m, L_t = 3.5 m, v = 2 m/s, a 20° left step "
-        "at 0.5 s): in the zoom plot the trailer axle first dips to the right (about 3 mm for "
-        "0.73 s, as predicted) before following left; double a and the dip is more than 2× "
-        "deeper.",
-        {**RIG, **LEFT_STEP},
-        3.0,
-        _check_wrong_way,
-    ),
-    Check(
-        "no wrong way on or ahead of the axle",
-        "Set a = 0 (hitch on the rear axle), then a = −0.5 m (ahead of it): the trailer axle "
-        "never moves opposite to the steering and the wrong-way readouts say 0.",
-        {**RIG, "hitch_offset": 0.0, **LEFT_STEP},
-        3.0,
-        _check_no_wrong_way,
-    ),
-    Check(
-        "jackknife when reversing",
-        "Reverse (v = −1.5 m/s) with a constant 10° steer (step at 0 s): the hitch angle grows "
-        "steadily, passes the jackknife angle (the status warns) and reaches 90°, where the "
-        "simulation stops.",
-        dict(RIG, speed=-1.5, steer=math.radians(10), step_time=0.0, steer_lock=math.radians(30)),
-        20.0,
-        _check_jackknife,
-    ),
+    Check("wrong way first",
+          "Hitch behind the axle (a = 0.5 m, l = 2.5 m, L_t = 3.5 m, v = 2 m/s, a 20° left step "
+          "at 0.5 s): in the zoom plot the trailer axle first dips to the right (about 3 mm for "
+          "0.73 s, as predicted) before following left; double a and the dip is more than 2× "
+          "deeper.",
+          {**RIG, **LEFT_STEP}, 3.0, _check_wrong_way),
+    Check("no wrong way on or ahead of the axle",
+          "Set a = 0 (hitch on the rear axle), then a = −0.5 m (ahead of it): the trailer axle "
+          "never moves opposite to the steering and the wrong-way readouts say 0.",
+          {**RIG, "hitch_offset": 0.0, **LEFT_STEP}, 3.0, _check_no_wrong_way),
+    Check("jackknife when reversing",
+          "Reverse (v = −1.5 m/s) with a constant 10° steer (step at 0 s): the hitch angle grows "
+          "steadily, passes the jackknife angle (the status warns) and reaches 90°, where the "
+          "simulation stops.",
+          dict(RIG, speed=-1.5, steer=math.radians(10), step_time=0.0, steer_lock=math.radians(30)),
+          20.0, _check_jackknife),
 )
+# fmt: on

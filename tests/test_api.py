@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import math
 import re
-from html.parser import HTMLParser
 
 import pytest
 from fastapi.testclient import TestClient
 
+from tests.support import Refs
 from wmr_lab.lab import registry
 from wmr_lab.serve.live import Lab
 from wmr_lab.serve.web import create_app
@@ -42,17 +42,6 @@ def lab_client(ports) -> tuple[TestClient, Lab]:
         assert ports.bindable(port), f"internal viewer port {port} still busy after shutdown"
 
 
-class _Refs(HTMLParser):
-    def __init__(self) -> None:
-        super().__init__()
-        self.refs: list[str] = []
-
-    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
-        for name, value in attrs:
-            if name in ("src", "href") and value:
-                self.refs.append(value)
-
-
 def external_urls(text: str) -> list[str]:
     for ns in NAMESPACES:
         text = text.replace(f'"{ns}"', '""').replace(f"'{ns}'", "''")
@@ -70,7 +59,7 @@ def test_index_is_html_and_offline(client: TestClient) -> None:
     assert r.headers["content-type"].startswith("text/html")
     html = r.text
     assert "<html" in html.lower() and "WMR Lab" in html
-    parser = _Refs()
+    parser = Refs(("src", "href"))
     parser.feed(html)
     local = [ref for ref in parser.refs if ref.startswith("/")]
     assert any(ref.endswith(".js") for ref in local), "index loads its script from static/"

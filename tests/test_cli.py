@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import json
 import os
-import queue
 import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 import urllib.request
 from collections.abc import Iterator
@@ -24,6 +22,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.support import serving
 from wmr_lab import cli
 from wmr_lab.lab import registry
 
@@ -92,60 +91,6 @@ def test_unknown_command_exits_2() -> None:
 # --- serve ----------------------------------------------------------------------------------
 
 
-class Server:
-    """``python serve.py ...`` in a subprocess, its stdout read line by line on a thread."""
-
-    def __init__(self, *args: str) -> None:
-        self.proc = subprocess.Popen(
-            [sys.executable, "serve.py", *args],
-            cwd=REPO,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env=ENV,
-        )
-        self.lines: list[str] = []
-        self._q: queue.Queue[str | None] = queue.Queue()
-        threading.Thread(target=self._pump, daemon=True).start()
-
-    def _pump(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            self._q.put(line.rstrip("\n"))
-        self._q.put(None)
-
-    def wait_for(self, text: str, timeout: float = READY_TIMEOUT) -> None:
-        deadline = time.monotonic() + timeout
-        while not any(text in line for line in self.lines):
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise AssertionError(f"no {text!r} within {timeout} s; stdout: {self.lines}")
-            try:
-                line = self._q.get(timeout=left)
-            except queue.Empty:
-                continue
-            if line is None:
-                err = self.proc.stderr.read() if self.proc.stderr else ""
-                raise AssertionError(f"server exited before {text!r}: {self.lines}\n{err}")
-            self.lines.append(line)
-
-    def stop(self, sig: int) -> tuple[int, str]:
-        self.proc.send_signal(sig)
-        try:
-            rc = self.proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-            raise AssertionError(f"serve.py did not stop within 10 s of signal {sig}") from None
-        err = self.proc.stderr.read() if self.proc.stderr else ""
-        return rc, err
-
-    def kill(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait()
-
-
 def get_json(url: str) -> object:
     with urllib.request.urlopen(url, timeout=10) as r:
         return json.loads(r.read())
@@ -154,15 +99,6 @@ def get_json(url: str) -> object:
 def get_text(url: str) -> str:
     with urllib.request.urlopen(url, timeout=10) as r:
         return r.read().decode()
-
-
-@contextmanager
-def serving(*args: str) -> Iterator[Server]:
-    server = Server(*args)
-    try:
-        yield server
-    finally:
-        server.kill()
 
 
 @pytest.mark.parametrize(

@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import threading
 import time
-from html.parser import HTMLParser
 from urllib.parse import urlsplit
 
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
+from tests.support import Refs
 from wmr_lab.lab import registry
 from wmr_lab.lab.runner import LessonRun
 from wmr_lab.serve import hosts
@@ -31,22 +31,11 @@ def client():
 
 
 # --- 1. /docs from local, packaged assets -----------------------------------------------------
-class _Refs(HTMLParser):
-    def __init__(self) -> None:
-        super().__init__()
-        self.refs: list[str] = []
-
-    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
-        for name, value in attrs:
-            if name in ("src", "href", "srcset", "action", "data") and value:
-                self.refs.append(value)
-
-
 def test_docs_html_references_only_same_origin_urls(client: TestClient) -> None:
     r = client.get("/docs")
     assert r.status_code == 200 and "text/html" in r.headers["content-type"]
     html = r.text
-    parser = _Refs()
+    parser = Refs()
     parser.feed(html)
     assert parser.refs, "the docs page links its script, style and icon"
     for ref in parser.refs:

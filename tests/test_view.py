@@ -3,6 +3,8 @@ only the live chunk."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -219,3 +221,65 @@ def test_quat_from_matrix_matches_scipy_on_every_branch() -> None:
         q = v.quat_from_matrix(rot.as_matrix())
         assert abs(np.linalg.norm(q) - 1.0) < 1e-12
         assert _same_rotation(q, _scipy_wxyz(rot))
+
+
+def test_heading_unit_and_normal_for_one_angle_and_for_many():
+    assert v.heading_unit(0.0) == pytest.approx([1.0, 0.0])
+    assert v.heading_normal(0.0) == pytest.approx([0.0, 1.0])
+    a = np.array([0.3, -1.2, 2.9])
+    u, n = v.heading_unit(a), v.heading_normal(a)
+    assert u.shape == n.shape == (3, 2)
+    assert np.einsum("ij,ij->i", u, n) == pytest.approx(np.zeros(3), abs=1e-15)  # ⟂
+    assert u[:, 0] * n[:, 1] - u[:, 1] * n[:, 0] == pytest.approx(np.ones(3))  # n is u turned left
+    assert v.heading_unit(a[1]) == pytest.approx(u[1])
+
+
+def test_rect_segments_outline_a_closed_rectangle():
+    seg = v.rect_segments(-0.5, 2.0, 0.4)
+    assert seg.shape == (4, 2, 2)
+    assert np.array_equal(
+        seg[:, 1], np.roll(seg[:, 0], -1, axis=0)
+    )  # each ends where the next starts
+    assert {tuple(p) for p in seg[:, 0]} == {(-0.5, -0.4), (2.0, -0.4), (2.0, 0.4), (-0.5, 0.4)}
+
+
+def test_add_vehicle_and_draw_vehicle_redraw_the_construction_only_for_a_new_model(fake_scene):
+    rec = fake_scene()
+    h = v.add_vehicle(rec, ("a", "b"), 0.2, 0.1, chassis=3, name="/car")
+    h["trail"] = v.Trail([Node() for _ in range(2)], 4)
+    names = {name for _, name in rec.adds}
+    assert {"/car", "/car/chassis", "/car/wheel_a", "/car/wheel_b"} <= names
+    assert ("add_line_segments", "/car/chassis") in rec.adds
+    calls = []
+    history = History(10, 2, ())
+    for i in range(3):
+        history.append(float(i), np.array([float(i), 0.0]), {})
+    model = object()
+    wheels = [("a", 1.0, 0.5, 0.1, 2.0), ("b", 1.0, -0.5, 0.0, 2.5)]
+    for _ in range(2):
+        v.draw_vehicle(h, (1.0, 2.0, math.pi), wheels, model, lambda: calls.append(1), history)
+    assert calls == [1]  # the same model: drawn once
+    v.draw_vehicle(h, (1.0, 2.0, 0.0), wheels, object(), lambda: calls.append(2), None)
+    assert calls == [1, 2]
+    assert h["robot"].position == (1.0, 2.0, 0.0)
+    assert h["wheels"]["a"].frame.position == (1.0, 0.5, 0.2)
+    assert len(drawn_segments(h["trail"])) == 2  # the 3 recorded points
+
+
+def test_icr_marks_show_and_hide_marker_label_and_circle(fake_scene):
+    rec = fake_scene()
+    h = v.add_icr_marks(rec, "/car/icr", radius=0.1, label_z=0.4)
+    assert {"/car/icr/axle_lines", "/car/icr/C", "/car/icr/C_label"} <= {n for _, n in rec.adds}
+    marks = h["icr"]
+    assert h["marker"] is marks.marker and h["label"] is marks.label
+    marks.show((0.0, -3.0))
+    assert marks.marker.visible and marks.label.visible and marks.circle.visible
+    assert marks.marker.position == (0.0, -3.0, 0.1)
+    assert marks.label.position == (0.0, -3.0, 0.4)
+    ring = np.asarray(marks.circle.points, dtype=float)[:, 0, :2]
+    assert np.hypot(ring[:, 0], ring[:, 1] + 3.0) == pytest.approx(np.full(len(ring), 3.0))
+    marks.show(None)
+    assert not (marks.marker.visible or marks.label.visible or marks.circle.visible)
+    bare = v.add_icr(rec, "/c1", "C₁", 0.2, 1.3, circle=False)  # no circle: marker and label
+    bare.show(np.array([2.0, 1.0]))
+    assert bare.circle is None and bare.label.position == (2.0, 1.0, 1.3)

@@ -78,36 +78,14 @@ class LabServer:
 
 
 def start_lab(lessons: Sequence[Any] | None = None, port_range: range | None = None) -> LabServer:
-    """Start Lab + uvicorn (on a background thread) on free loopback ports."""
-    import uvicorn
-
+    """Start the lab as ``serve.py`` serves it (Lab + app + uvicorn, on a background thread) on a
+    free loopback port: the one port for the index, the API and the viewers."""
     from wmr_lab.lab import registry
-    from wmr_lab.serve.live import Lab
-    from wmr_lab.serve.web import create_app
+    from wmr_lab.tools.served import serve_lab
 
     lessons = tuple(lessons if lessons is not None else registry.all_lessons())
-    port = free_port_block(1, within=port_range)  # the one port: index, API and viewers
-    lab = Lab(host="127.0.0.1", lessons=lessons, base_url=f"http://127.0.0.1:{port}")
-    lab.start()
-    app = create_app(lab)
-    config = uvicorn.Config(
-        app,
-        host="127.0.0.1",
-        port=port,
-        log_level="warning",
-        timeout_graceful_shutdown=0.5,
-        ws_max_size=1 << 20,
-    )
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, name="wmr-lab-uvicorn", daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not server.started:
-        if not thread.is_alive() or time.monotonic() > deadline:
-            lab.stop()
-            raise RuntimeError("uvicorn did not start")
-        time.sleep(0.02)
-    return LabServer(lab, port, server, thread)
+    served = serve_lab(lessons, free_port_block(1, within=port_range))
+    return LabServer(served.lab, served.port, served.server, served.thread)
 
 
 # --- the browser ----------------------------------------------------------------------------

@@ -583,11 +583,14 @@ def test_reset_restores_defaults(lp: LessonPage) -> None:
 
 def test_no_request_left_the_machine(lp: LessonPage, net: Any) -> None:
     viewer = lp.lab.lab.viewer_url(lp.lesson.id)
-    port = lp.lab.lab.port_of(lp.lesson.id)
+    internal = lp.lab.lab.internal_port(lp.lesson.id)
     assert lp.events, f"{lp.lesson.id}: the page made no request at all (is the listener alive?)"
     assert ("request", viewer + "?fixedDpr=1") in lp.events, lp.events[:10]
     sockets = [url for kind, url in lp.events if kind == "websocket"]
-    assert any(url.startswith(f"ws://127.0.0.1:{port}") for url in sockets), sockets
+    # one port: the page's websocket is the relay on the lab's own port, never the internal one
+    relay = f"ws://127.0.0.1:{lp.lab.port}/lessons/{lp.lesson.id}"
+    assert any(url.startswith(relay) for url in sockets), sockets
+    assert not any(f":{internal}" in url for url in sockets), sockets
     assert net.events, "the context saw no request at all"
     assert all(tools.is_local(url) for _, url in lp.events), [
         e for e in lp.events if not tools.is_local(e[1])

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -478,3 +478,119 @@ def clamp_far(xy: Sequence[float] | None, limit: float = 200.0) -> tuple[float, 
     if not (math.isfinite(x) and math.isfinite(y)) or math.hypot(x, y) > limit:
         return None
     return (x, y)
+
+
+def heading_unit(a: float | np.ndarray) -> np.ndarray:
+    """The unit vector (cos a, sin a) of a heading angle: shape (2,), or (N, 2) for N angles."""
+    return np.stack([np.cos(a), np.sin(a)], axis=-1)
+
+
+def heading_normal(a: float | np.ndarray) -> np.ndarray:
+    """(−sin a, cos a): the heading turned a quarter turn left, the direction of a wheel's axle
+    line; shape (2,), or (N, 2) for N angles."""
+    return np.stack([-np.sin(a), np.cos(a)], axis=-1)
+
+
+def rect_segments(x0: float, x1: float, half: float) -> np.ndarray:
+    """The outline of the rectangle [x0, x1] × [−half, half] as 4 segments, shape (4, 2, 2)."""
+    c = [(x0, -half), (x1, -half), (x1, half), (x0, half)]
+    return np.array([[c[i], c[(i + 1) % 4]] for i in range(4)], dtype=float)
+
+
+def add_vehicle(
+    scene: Any,
+    wheels: Sequence[str],
+    wheel_radius: float,
+    wheel_width: float,
+    chassis: int,
+    name: str = "/robot",
+    color: RGB = BODY,
+    thickness: float = 6.0,
+) -> dict[str, Any]:
+    """A vehicle drawn in its body frame: the frame ``name`` ("robot": move it with
+    :func:`set_pose`), ``chassis`` line segments ("chassis") and one wheel per name in
+    ``wheels`` ("wheels": name → :class:`Wheel`), as a dict of handles a lesson adds to."""
+    return {
+        "robot": scene.add_frame(name, show_axes=False),
+        "chassis": add_segments(scene, f"{name}/chassis", chassis, color, thickness),
+        "wheels": {
+            k: add_wheel(scene, f"{name}/wheel_{k}", wheel_radius, wheel_width) for k in wheels
+        },
+    }
+
+
+def draw_vehicle(
+    h: dict[str, Any],
+    pose: Sequence[float],
+    wheels: Iterable[Sequence[Any]],
+    model: Any,
+    construction: Callable[[], None],
+    history: Any = None,
+) -> None:
+    """One frame of a vehicle from :func:`add_vehicle` whose construction lines are drawn in its
+    body frame: move the frame to ``pose`` (x, y, ψ) and each wheel (rows ``(name, x, y, steer,
+    roll)`` in the body frame), extend the trail ``h["trail"]`` by the recorded (x, y) columns of
+    ``history``, and call ``construction()`` only when ``model`` (what the parameters fix) is not
+    the one it was last called for: the construction changes only with a parameter."""
+    set_pose(h["robot"], pose[0], pose[1], pose[2])
+    for k, x, y, steer, roll in wheels:
+        h["wheels"][k].set(float(x), float(y), float(steer), float(roll))
+    if h.get("drawn_for") is not model:
+        h["drawn_for"] = model
+        construction()
+    if history is not None and len(history) >= 1:
+        h["trail"].update(history, history.states[:, :2])
+
+
+@dataclass
+class IcrMarks:
+    """An ICR drawn as a sphere ``marker`` resting on the ground, its ``label`` above it and,
+    optionally, the ``circle`` about it through the origin of the frame they are drawn in (in a
+    body frame: the circle the body's origin drives on)."""
+
+    marker: Any
+    label: Any
+    circle: Any | None
+    radius: float
+    label_z: float
+
+    def show(self, c: Sequence[float] | np.ndarray | None) -> None:
+        """Put the ICR at the point ``c`` of the frame, or hide it (None: no ICR)."""
+        self.marker.visible = self.label.visible = c is not None
+        if self.circle is not None:
+            self.circle.visible = c is not None
+        if c is None:
+            return
+        x, y = float(c[0]), float(c[1])
+        self.marker.position = (x, y, self.radius)
+        self.label.position = (x, y, self.label_z)
+        if self.circle is not None:
+            set_polyline(self.circle, circle_points(x, y, math.hypot(x, y), 120), z=0.005)
+
+
+def add_icr(
+    scene: Any,
+    name: str,
+    text: str = "C",
+    radius: float = 0.09,
+    label_z: float = 0.35,
+    color: RGB = ICR,
+    circle: bool = True,
+) -> IcrMarks:
+    """An ICR: the sphere ``name``, the label ``{name}_label`` saying ``text`` and, if
+    ``circle``, the circle ``{name}_circle``; move them with :meth:`IcrMarks.show`."""
+    ring = add_polyline(scene, f"{name}_circle", color, 1.5, 0.005) if circle else None
+    marker = add_marker(scene, name, color, radius)
+    label = add_label(scene, f"{name}_label", text, (0.0, 0.0, label_z))
+    return IcrMarks(marker, label, ring, radius, label_z)
+
+
+def add_icr_marks(
+    scene: Any, name: str, radius: float, label_z: float, axle_thickness: float = 2.0
+) -> dict[str, Any]:
+    """A vehicle's ICR construction under ``name``: 3 axle lines (handle "axles") and the ICR C
+    with its circle (:func:`add_icr`: handle "icr"; its marker and label also as "marker" and
+    "label")."""
+    axles = add_segments(scene, f"{name}/axle_lines", 3, thickness=axle_thickness)
+    icr = add_icr(scene, f"{name}/C", "C", radius, label_z)
+    return {"axles": axles, "icr": icr, "marker": icr.marker, "label": icr.label}
