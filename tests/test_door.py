@@ -28,7 +28,7 @@ from wmr_lab.serve import door
 from wmr_lab.serve.live import Lab
 from wmr_lab.serve.relay import RelaySettings
 from wmr_lab.serve.web import create_app
-from wmr_lab.tools.client import camera_message
+from wmr_lab.tools.client import camera_message, run_coroutine
 
 LESSON = "icr"
 
@@ -69,7 +69,7 @@ def served(ports: Any) -> Iterator[Served]:
 
 
 def _run(coro: Any) -> Any:
-    return asyncio.run(coro)
+    return run_coroutine(coro)  # in a thread of its own: the suite may hold a running loop
 
 
 SUBPROTOCOL = [websockets.Subprotocol(f"viser-v{__import__('viser').__version__}")]

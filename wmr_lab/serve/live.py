@@ -460,7 +460,8 @@ class Session:
                 try:
                     readouts = run.lesson.readouts(state, params) if show else None
                 except Exception as exc:  # a broken readout must not freeze this tab silently
-                    log.exception("readouts failed in lesson %s", self.lesson.id)
+                    # no exc_info: a kept traceback would keep this tab's session alive
+                    log.error("readouts failed in lesson %s: %r", self.lesson.id, exc)
                     run.fail(f"the readouts failed ({type(exc).__name__}: {exc})")
                     readouts = {}
             with self.client.atomic():
@@ -469,7 +470,7 @@ class Session:
                     try:
                         self.lesson.draw(self.view, self.handles, state, params, run.history)
                     except Exception as exc:  # a broken view must not take the loop down
-                        log.exception("draw failed in lesson %s", self.lesson.id)
+                        log.error("draw failed in lesson %s: %r", self.lesson.id, exc)
                         run.fail(f"drawing failed ({type(exc).__name__}: {exc})")
                 if show:
                     self.view.send_plots()  # data set on fast frames since the last slow one
