@@ -158,14 +158,14 @@ def serve(argv: list[str]) -> int:
         await orig_startup(sockets=sockets)
         print(f"Ready in {time.perf_counter() - t0:.2f} s. Ctrl-C stops the lab.", flush=True)
 
-    server.startup = startup  # type: ignore[method-assign]
+    server.startup = startup  # type: ignore[method-assign]  # wrapped to print "Ready"
     orig_shutdown = server.shutdown
 
     async def shutdown(sockets=None):  # pending long-polls answer 503 within the grace period
         app.state.shutting_down.set()
         await orig_shutdown(sockets=sockets)
 
-    server.shutdown = shutdown  # type: ignore[method-assign]
+    server.shutdown = shutdown  # type: ignore[method-assign]  # wrapped to end long-polls
 
     def _on_sigterm(_signum: int, _frame: object) -> None:
         # uvicorn handles SIGTERM itself while it runs (graceful shutdown), restores this

@@ -66,7 +66,7 @@ def linear_implicit_euler_step(f: Rhs, jac: Jac, y: np.ndarray, dt: float) -> np
     return y + np.linalg.solve(a, dt * fy)
 
 
-linear_implicit_euler_step.needs_jac = True  # type: ignore[attr-defined]
+linear_implicit_euler_step.needs_jac = True  # type: ignore[attr-defined]  # read by integrators
 
 
 def numerical_jacobian(f: Rhs, y: np.ndarray, h: float = 1e-7) -> np.ndarray:

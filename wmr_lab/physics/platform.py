@@ -147,7 +147,8 @@ def _triple(value, name: str, positive: bool) -> tuple[float, float, float]:
         raise ValueError(f"{name} must be > 0, got {value!r}")
     if not positive and np.any(a < 0.0):
         raise ValueError(f"{name} must be >= 0, got {value!r}")
-    return tuple(float(x) for x in a)  # type: ignore[return-value]
+    x0, x1, x2 = (float(x) for x in a)
+    return (x0, x1, x2)
 
 
 @dataclass(frozen=True)

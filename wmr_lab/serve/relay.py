@@ -132,12 +132,13 @@ async def _pump(
 ) -> None:
     import websockets.asyncio.client as ws_client
     import websockets.exceptions as ws_exc
+    from websockets.typing import Subprotocol
 
     url = f"ws://127.0.0.1:{lab.internal_port(lesson_id)}/"
     try:
         upstream = await ws_client.connect(
             url,
-            subprotocols=[subprotocol] if subprotocol else None,  # type: ignore[list-item]
+            subprotocols=[Subprotocol(subprotocol)] if subprotocol else None,
             additional_headers={door.RELAY_HEADER: lab.relay_secret, door.ROLE_HEADER: role},
             max_size=None,  # the lab's own scene messages can be large
             compression=None,
