@@ -219,3 +219,25 @@ def test_foreign_host_address_is_refused_in_one_line(
     assert rc == 2
     assert "192.0.2.1" in err and "--host" in err and len(err.strip().splitlines()) == 1, err
     assert "Traceback" not in err
+
+
+def test_a_typo_in_a_demo_is_one_line_naming_file_line_and_the_nearest_name(tmp_path) -> None:
+    demo = tmp_path / "typo_tour.py"
+    demo.write_text(
+        'LESSON = "icr"\nTITLE = "typo"\n\n\ndef run(demo):\n    demo.reset()\n'
+        "    demo.set(steeer=0.3)\n",
+        encoding="utf-8",
+    )
+    proc = wmr_lab("demo", str(demo), "--headless")
+    assert proc.returncode != 0
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert f"{demo.name}:7:" in lines[0] and "'steeer'" in lines[0], lines[0]
+    assert "did you mean 'steer'?" in lines[0], lines[0]
+    debug = wmr_lab("demo", str(demo), "--headless", "--debug")
+    assert debug.returncode != 0 and "Traceback" in debug.stderr  # --debug shows it
+
+
+def test_unknown_lesson_suggests_the_nearest_id() -> None:
+    proc = wmr_lab("check", "ackermen")
+    assert proc.returncode == 2 and "did you mean 'ackermann'?" in proc.stderr, proc.stderr
