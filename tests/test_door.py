@@ -287,3 +287,75 @@ def test_a_student_cannot_present_and_the_instructor_can(network: Served) -> Non
     by_role = _run(go())
     assert set(by_role) == {"student", "instructor"}
     assert not by_role["student"].can_present and by_role["instructor"].can_present
+
+
+def test_followers_share_one_broadcast_server_and_can_leave_and_rejoin(network: Served) -> None:
+    """Presenter mode on: a student's tab is relayed to the lesson's class server (its scene is
+    drawn once for every follower); *Explore on my own* moves the same browser websocket to a
+    private session that continues from the class's state; *Rejoin the class* moves it back."""
+    import urllib.request
+
+    from wmr_lab.tools.client import SyntheticClient, wait_until
+
+    base = f"http://127.0.0.1:{network.port}/api/lessons/{LESSON}"
+    req = urllib.request.Request(
+        f"{base}/presenter?token=tok-door",
+        data=b'{"on": true}',
+        method="PUT",
+        headers={"Content-Type": "application/json"},
+    )
+    urllib.request.urlopen(req, timeout=5).close()
+    play = urllib.request.Request(f"{base}/play?token=tok-door", data=b"", method="POST")
+    urllib.request.urlopen(play, timeout=5).close()  # the class runs: its scene moves
+    student = _cookie(network, "/join/join-door")
+    lab = network.lab
+    follow = lab.class_servers[LESSON]
+
+    async def go() -> None:
+        tabs = [
+            SyntheticClient(network.ws_url(), decode=True, headers={"Cookie": student})
+            for _ in range(3)
+        ]
+        for c in tabs:
+            await c.connect()
+        try:
+            assert await wait_until(lambda: len(follow.get_clients()) == 3, 15.0)
+            assert await wait_until(lambda: all(len(c.scene_windows) > 5 for c in tabs), 15.0)
+            private_before = len(_sessions(lab))
+            frames_before = lab.class_views[LESSON].frames
+            await asyncio.sleep(1.0)
+            assert lab.class_views[LESSON].frames > frames_before  # drawn once per frame
+            assert len(_sessions(lab)) == private_before  # followers make no private session
+            # one tab leaves the class
+            assert await wait_until(
+                lambda: tabs[0].gui_uuid("GuiButtonMessage", "Explore on my own") is not None, 10
+            )
+            await tabs[0].press("GuiButtonMessage", "Explore on my own", True)
+            assert await wait_until(lambda: len(_sessions(lab)) == private_before + 1, 15.0)
+            mine = [s for s in _sessions(lab) if s.role == "student"][-1]
+            assert mine.broke_away and not mine.can_present
+            assert mine.own_run.params == lab.classroom[LESSON].run.params
+            assert await wait_until(lambda: len(follow.get_clients()) == 2, 15.0)
+            seen = len(tabs[0].scene_windows)
+            assert await wait_until(lambda: len(tabs[0].scene_windows) > seen + 5, 15.0)
+            # and rejoins
+            assert await wait_until(
+                lambda: tabs[0].gui_uuid("GuiButtonMessage", "Rejoin the class") is not None, 10
+            )
+            await tabs[0].press("GuiButtonMessage", "Rejoin the class", True)
+            assert await wait_until(lambda: len(follow.get_clients()) == 3, 15.0)
+            assert not tabs[0].closed_by_server
+        finally:
+            for c in tabs:
+                await c.close()
+
+    try:
+        _run(go())
+    finally:
+        req = urllib.request.Request(
+            f"{base}/presenter?token=tok-door",
+            data=b'{"on": false}',
+            method="PUT",
+            headers={"Content-Type": "application/json"},
+        )
+        urllib.request.urlopen(req, timeout=5).close()

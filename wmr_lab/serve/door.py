@@ -29,6 +29,8 @@ from typing import Any
 
 RELAY_HEADER = "X-WMR-Relay"
 ROLE_HEADER = "X-WMR-Role"
+TAB_HEADER = "X-WMR-Tab"  # the relay's id of the browser tab (to switch its upstream)
+FROM_HEADER = "X-WMR-From"  # "class" when a follower moves to a private session
 INTERNAL_MAX_MESSAGE = 1 << 20  # bytes: viser's client sends small messages
 VISER_HANDLER = "WebsockServer._background_worker.<locals>.ws_handler"
 
@@ -104,3 +106,15 @@ def role_of(server: Any, client_id: int) -> str | None:
     if not _known(headers.get(RELAY_HEADER)):
         return None
     return str(headers.get(ROLE_HEADER) or "local")
+
+
+def header_of(server: Any, client_id: int, name: str) -> str | None:
+    """A header of the relayed handshake of this viser client (None without the relay key)."""
+    connection = server._websock_server._live_connections.get(client_id)
+    if connection is None or connection.request is None:
+        return None
+    headers = connection.request.headers
+    if not _known(headers.get(RELAY_HEADER)):
+        return None
+    value = headers.get(name)
+    return None if value is None else str(value)

@@ -308,6 +308,8 @@ class Session:
                 self._leave_class()
 
     def _rejoin(self) -> None:
+        if self.role == "student" and self.lab.rejoin_class_view(self):
+            return  # the relay moves this tab to the broadcast class server
         with self._route:
             self.broke_away = False
             self.follow_pick = True
@@ -483,15 +485,84 @@ class Session:
             self.frames += 1
 
     def _show_readouts(self, readouts: dict[str, Any]) -> None:
-        rows = ["| | |", "|---|---:|"]
-        for spec in self.lesson.readout_specs:
-            label = spec.label.replace("|", "\\|")  # a bare | would split the table cell
-            value = spec.format(readouts.get(spec.name)).replace("|", "\\|")
-            rows.append(f"| {label} | {value} |")
-        text = "\n".join(rows)
+        text = readout_table(self.lesson, readouts)
         if text != self._last_readout_text:
             self._last_readout_text = text
             self.readout_md.content = text
+
+
+class ClassView:
+    """The class session of one lesson, drawn once per frame into the lesson's class server.
+
+    In network mode a student's tab that follows the class is relayed to this second viser
+    server of the lesson: its scene and panel are broadcast (``server.scene``, ``server.gui``),
+    so 60 following tabs cost one draw and one readout update per frame, not 60. A follower has
+    no controls of its own (a broadcast slider would move in every tab): *Explore on my own*
+    moves the tab to a private session that continues from the class's state.
+    """
+
+    def __init__(self, lab: Lab, lesson: Lesson, server: Any) -> None:
+        self.lab, self.lesson, self.server = lab, lesson, server
+        self.cs = lab.classroom[lesson.id]
+        gui = server.gui
+        gui.configure_theme(show_share_button=False, control_width="large", show_logo=False)
+        server.scene.configure_environment_map(None)
+        server.scene.add_light_hemisphere(
+            "/fill_light", sky_color=(255, 255, 255), ground_color=(120, 120, 130)
+        )
+        gui.add_markdown(f"## {lesson.title}")
+        self.caption_md = gui.add_markdown("")
+        self.status = gui.add_markdown("")
+        leave = gui.add_button(
+            "Explore on my own", hint="Leave the class and continue from here in your own session"
+        )
+        leave.on_click(lambda event: lab.leave_class_view(lesson.id, event.client_id))
+        with gui.add_folder("Readouts"):
+            self.readout_md = gui.add_markdown("")
+        self.view = ViewContext(scene=v.QuietScene(server.scene), gui=gui, client=None)
+        v.add_ground(server.scene)
+        run = self.cs.run
+        self.handles = lesson.build(self.view, run.params) if lesson.build is not None else None
+        self._drawn = (-1, -1)
+        self._last_slow = 0.0
+        self.frames = 0
+
+    def frame(self, now: float) -> None:
+        if not self.server.get_clients():
+            return
+        run = self.cs.run
+        key = (run.version, self.cs.version)
+        slow = now - self._last_slow >= SLOW_PERIOD
+        if key == self._drawn and not slow:
+            return
+        with run.lock:
+            state, params, history = run.state, run.params, run.history
+            readouts = run.lesson.readouts(state, params) if slow else None
+        with self.server.atomic():
+            self.view.slow_frame = slow
+            if self.lesson.draw is not None and self.handles is not None:
+                self.lesson.draw(self.view, self.handles, state, params, history)
+            if slow:
+                self.view.send_plots()
+            if readouts is not None:
+                self._last_slow = now
+                self.caption_md.content = caption_markdown(self.cs.caption)
+                mode = "running" if run.playing else "paused"
+                self.status.content = f"following the class · {mode} · t = {run.t:.2f} s"
+                self.readout_md.content = readout_table(self.lesson, readouts)
+        self.server.flush()
+        self._drawn = key
+        self.frames += 1
+
+
+def readout_table(lesson: Lesson, readouts: dict[str, Any]) -> str:
+    """The readouts as the panel's markdown table."""
+    rows = ["| | |", "|---|---:|"]
+    for spec in lesson.readout_specs:
+        label = spec.label.replace("|", "\\|")  # a bare | would split the table cell
+        value = spec.format(readouts.get(spec.name)).replace("|", "\\|")
+        rows.append(f"| {label} | {value} |")
+    return "\n".join(rows)
 
 
 class Lab:
@@ -518,6 +589,9 @@ class Lab:
         self.relay_secret = secrets.token_urlsafe(32)  # the relay's key to the internal ports
         self.classroom = Classroom(self.lessons)
         self.servers: dict[str, Any] = {}
+        self.class_servers: dict[str, Any] = {}  # the followers' broadcast servers
+        self.class_views: dict[str, ClassView] = {}
+        self.tabs: dict[str, Any] = {}  # relay tab id -> its switch(route) (thread-safe)
         self.sessions: dict[tuple[str, int], Session] = {}
         self._sessions_lock = threading.Lock()
         self._stop = threading.Event()
@@ -533,6 +607,53 @@ class Lab:
         return int(self.servers[lesson_id].get_port())
 
     port_of = internal_port  # the name the tools used
+
+    def route(self, lesson_id: str, role: str) -> str:
+        """Where a new viewer connection goes: ``class`` (the broadcast class server) for a
+        network student while presenter mode is on, else ``private`` (its own session)."""
+        if role == "student" and self.classroom[lesson_id].presenter:
+            return "class"
+        return "private"
+
+    def port_for(self, lesson_id: str, route: str) -> int:
+        servers = self.class_servers if route == "class" else self.servers
+        return int(servers[lesson_id].get_port())
+
+    def _connect_follower(self, lesson: Lesson, client: Any) -> None:
+        try:
+            client.camera.up_direction = (0.0, 0.0, 1.0)
+            client.camera.position = lesson.camera[0]
+            client.camera.look_at = lesson.camera[1]
+        except Exception:  # a client that left at once
+            log.debug("follower camera not set", exc_info=True)
+
+    def leave_class_view(self, lesson_id: str, client_id: int) -> None:
+        """A follower pressed *Explore on my own*: clear its page, move it to a private session
+        that continues from the class's state (the relay switches its upstream)."""
+        server = self.class_servers[lesson_id]
+        tab = door.header_of(server, client_id, door.TAB_HEADER)
+        client = server.get_clients().get(client_id)
+        switch = self.tabs.get(tab or "")
+        if client is None or switch is None:
+            return
+        client.scene.reset()
+        client.gui.reset()
+        client.flush()
+        threading.Timer(0.2, switch, args=("private",)).start()  # after the resets arrive
+
+    def rejoin_class_view(self, session: Session) -> bool:
+        """A network student's private tab presses *Rejoin*: back to the broadcast class server
+        (True), or False when this tab is not relayed (then it follows in its own session)."""
+        server = self.servers[session.lesson.id]
+        tab = door.header_of(server, session.client.client_id, door.TAB_HEADER)
+        switch = self.tabs.get(tab or "")
+        if session.role != "student" or switch is None:
+            return False
+        session.client.scene.reset()
+        session.client.gui.reset()
+        session.client.flush()
+        threading.Timer(0.2, switch, args=("class",)).start()
+        return True
 
     def viewer_url(self, lesson_id: str) -> str:
         """The lesson's viewer page on the lab's one port (absolute when ``base_url`` is set)."""
@@ -574,6 +695,11 @@ class Lab:
             server.on_client_connect(functools.partial(self._connect, lesson, server))
             server.on_client_disconnect(functools.partial(self._disconnect, lesson))
             self.servers[lesson.id] = server
+            with contextlib.redirect_stdout(io.StringIO()):
+                follow = viser.ViserServer(host="127.0.0.1", port=0, label=lesson.title)
+            follow.on_client_connect(functools.partial(self._connect_follower, lesson))
+            self.class_servers[lesson.id] = follow
+            self.class_views[lesson.id] = ClassView(self, lesson, follow)
         self._thread = threading.Thread(target=self._loop, name="wmr-lab-sim", daemon=True)
         self._thread.start()
 
@@ -584,6 +710,9 @@ class Lab:
             return
         try:
             session = Session(self, lesson, client, role=role)
+            if door.header_of(server, client.client_id, door.FROM_HEADER) == "class":
+                session.own_run.adopt(session.cs.run)  # continue from where the class is
+                session.broke_away = True
         except Exception:
             log.exception("could not open lesson %s for client %s", lesson.id, client.client_id)
             return
@@ -608,6 +737,11 @@ class Lab:
             wall_dt = min(now - last, 0.1)
             last = now
             self.classroom.step_all(wall_dt)
+            for view in self.class_views.values():
+                try:
+                    view.frame(now)
+                except Exception:  # a closed follower, a broken lesson: the loop goes on
+                    log.debug("class view frame failed", exc_info=True)
             with self._sessions_lock:
                 sessions = list(self.sessions.values())
             stride = self.stride
@@ -656,9 +790,11 @@ class Lab:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=1.0)
-        for server in self.servers.values():
+        for server in [*self.servers.values(), *self.class_servers.values()]:
             try:
                 server.stop()
             except Exception:
                 log.debug("viser stop failed", exc_info=True)
         self.servers.clear()
+        self.class_servers.clear()
+        self.class_views.clear()

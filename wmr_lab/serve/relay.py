@@ -19,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+import secrets
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -110,9 +111,14 @@ def make_relay_router(lab: Any, admit: Any, settings: RelaySettings | None = Non
             (p.strip() for p in offered.split(",") if p.strip().startswith("viser-v")), None
         )
         open_by_address[address] = open_by_address.get(address, 0) + 1
+        tab = secrets.token_urlsafe(12)
+        switches: asyncio.Queue[str] = asyncio.Queue()
+        loop = asyncio.get_running_loop()
+        lab.tabs[tab] = lambda route: loop.call_soon_threadsafe(switches.put_nowait, route)
         try:
-            await _pump(websocket, lab, lesson_id, role, subprotocol, settings)
+            await _pump(websocket, lab, lesson_id, role, subprotocol, settings, tab, switches)
         finally:
+            lab.tabs.pop(tab, None)
             left = open_by_address.get(address, 1) - 1
             if left:
                 open_by_address[address] = left
@@ -129,29 +135,43 @@ async def _pump(
     role: str,
     subprotocol: str | None,
     settings: RelaySettings,
+    tab: str,
+    switches: asyncio.Queue[str],
 ) -> None:
+    """Relay one browser tab. Its upstream is the lesson's private viser server, or its class
+    server (``lab.route``); a switch (``lab.tabs[tab](route)``) moves the tab to the other
+    upstream on the same browser websocket, replaying the tab's first message (its camera)."""
     import websockets.asyncio.client as ws_client
     import websockets.exceptions as ws_exc
     from websockets.typing import Subprotocol
 
-    url = f"ws://127.0.0.1:{lab.internal_port(lesson_id)}/"
-    try:
-        upstream = await ws_client.connect(
-            url,
+    route, came_from = lab.route(lesson_id, role), ""
+
+    async def connect() -> Any:
+        headers = {door.RELAY_HEADER: lab.relay_secret, door.ROLE_HEADER: role}
+        headers[door.TAB_HEADER] = tab
+        if came_from:
+            headers[door.FROM_HEADER] = came_from
+        return await ws_client.connect(
+            f"ws://127.0.0.1:{lab.port_for(lesson_id, route)}/",
             subprotocols=[Subprotocol(subprotocol)] if subprotocol else None,
-            additional_headers={door.RELAY_HEADER: lab.relay_secret, door.ROLE_HEADER: role},
+            additional_headers=headers,
             max_size=None,  # the lab's own scene messages can be large
             compression=None,
             ping_interval=None,
             open_timeout=10,
             proxy=None,
         )
+
+    try:
+        upstream = await connect()
     except (OSError, ws_exc.WebSocketException, asyncio.TimeoutError):
         log.warning("relay: the viewer of %s did not answer", lesson_id)
         await websocket.close(code=1011, reason="the lesson's viewer is not running")
         return
     await websocket.accept(subprotocol=subprotocol)
     bucket = _Bucket(settings.max_rate, settings.burst)
+    first: list[bytes] = []  # the tab's first message (its camera), replayed after a switch
 
     async def down_to_up() -> None:
         while True:
@@ -168,7 +188,12 @@ async def _pump(
             if not bucket.take():
                 await websocket.close(code=1008, reason="too many messages")
                 return
-            await upstream.send(data)
+            if not first:
+                first.append(data)
+            try:
+                await upstream.send(data)
+            except ws_exc.ConnectionClosed:  # the upstream is being switched: drop it
+                continue
 
     async def up_to_down() -> None:
         async for data in upstream:
@@ -177,17 +202,30 @@ async def _pump(
             else:
                 await websocket.send_bytes(data)
 
-    tasks = [asyncio.create_task(down_to_up()), asyncio.create_task(up_to_down())]
+    down = asyncio.create_task(down_to_up())
     try:
-        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
-    except (WebSocketDisconnect, ws_exc.ConnectionClosed):
+        while True:
+            up = asyncio.create_task(up_to_down())
+            switch = asyncio.create_task(switches.get())
+            done, _ = await asyncio.wait({down, up, switch}, return_when=asyncio.FIRST_COMPLETED)
+            if switch not in done:
+                switch.cancel()
+                return  # the browser or the upstream ended
+            up.cancel()
+            with contextlib.suppress(BaseException):
+                await up
+            with contextlib.suppress(Exception):
+                await upstream.close()
+            came_from, route = route, switch.result()
+            upstream = await connect()
+            for data in first:
+                await upstream.send(data)
+    except (WebSocketDisconnect, ws_exc.ConnectionClosed, OSError):
         pass
     finally:
-        for task in tasks:
-            task.cancel()
-        for task in tasks:
-            with contextlib.suppress(BaseException):
-                await task
+        down.cancel()
+        with contextlib.suppress(BaseException):
+            await down
         with contextlib.suppress(Exception):
             await upstream.close()
         with contextlib.suppress(Exception):
