@@ -57,3 +57,34 @@ def test_stride_rises_under_load_and_falls_back_when_it_goes():
         lab._adapt_stride(1.1 / lab.stride)
         strides.append(lab.stride)
     assert len(set(strides[200:])) == 1, set(strides[200:])
+
+
+def test_only_a_runtime_error_inside_visers_transport_is_a_dropped_frame():
+    """viser's message buffer, touched from the sim thread, very rarely races ("deque mutated
+    during iteration"): that frame is dropped, the run goes on. Anything else pauses the run."""
+    scope: dict = {}
+    exec(
+        compile(
+            "def push():\n    raise RuntimeError('deque mutated')\n", "/x/viser/infra/b.py", "exec"
+        ),
+        scope,
+    )
+    exec(
+        compile("def bad():\n    raise ValueError('bad value')\n", "/x/viser/infra/b.py", "exec"),
+        scope,
+    )
+
+    def caught(fn):
+        try:
+            fn()
+        except Exception as exc:  # the test inspects it
+            return exc
+        raise AssertionError("no exception")
+
+    assert live._transport_glitch(caught(scope["push"]))
+    assert not live._transport_glitch(caught(scope["bad"]))  # not a RuntimeError
+
+    def lesson_bug():
+        raise RuntimeError("a bug in the lesson")
+
+    assert not live._transport_glitch(caught(lesson_bug))

@@ -46,7 +46,8 @@ SWITCH_INTERVAL = 0.0005  # s, see Lab.start
 MAX_STRIDE = 4  # a busy lab draws each tab at no less than FRAME_HZ / MAX_STRIDE
 BUSY_HIGH = 0.85  # fraction of the frame period: above it, draw tabs less often
 BUSY_LOW = 0.75  # below it (projected), draw them more often again
-PRESENTER_ROLES = frozenset({"local", "instructor"})  # the tabs that get Present / Stop / Next
+PRESENTER_ROLES = frozenset({"local", "instructor"})
+CLASS_HZ = 30.0  # frames a second of the followers' broadcast scene (one draw for all of them)  # the tabs that get Present / Stop / Next
 
 
 class PortInUseError(OSError):
@@ -472,8 +473,11 @@ class Session:
                     try:
                         self.lesson.draw(self.view, self.handles, state, params, run.history)
                     except Exception as exc:  # a broken view must not take the loop down
-                        log.error("draw failed in lesson %s: %r", self.lesson.id, exc)
-                        run.fail(f"drawing failed ({type(exc).__name__}: {exc})")
+                        if _transport_glitch(exc):  # viser's buffer, not the lesson: next frame
+                            log.debug("viser's message buffer raced: %r", exc)
+                        else:
+                            log.error("draw failed in lesson %s: %r", self.lesson.id, exc)
+                            run.fail(f"drawing failed ({type(exc).__name__}: {exc})")
                 if show:
                     self.view.send_plots()  # data set on fast frames since the last slow one
                 if readouts is not None:
@@ -525,16 +529,20 @@ class ClassView:
         self.handles = lesson.build(self.view, run.params) if lesson.build is not None else None
         self._drawn = (-1, -1)
         self._last_slow = 0.0
+        self._last_frame = 0.0
         self.frames = 0
 
     def frame(self, now: float) -> None:
         if not self.server.get_clients():
             return
+        if now - self._last_frame < 1.0 / CLASS_HZ - 1e-4:
+            return  # a follower's scene at CLASS_HZ: smooth, at half the cost of 60 Hz
         run = self.cs.run
         key = (run.version, self.cs.version)
         slow = now - self._last_slow >= SLOW_PERIOD
         if key == self._drawn and not slow:
             return
+        self._last_frame = now
         with run.lock:
             state, params, history = run.state, run.params, run.history
             readouts = run.lesson.readouts(state, params) if slow else None
@@ -553,6 +561,22 @@ class ClassView:
         self.server.flush()
         self._drawn = key
         self.frames += 1
+
+
+def _transport_glitch(exc: BaseException) -> bool:
+    """True for a RuntimeError raised inside viser's message transport (its asyncio buffer is
+    touched from the sim thread, as viser's own setters do, and very rarely races: "deque
+    mutated during iteration"). That frame is dropped and the next one draws again; an error
+    in the lesson's own code still pauses the run with its cause."""
+    if not isinstance(exc, RuntimeError):
+        return False
+    tb = exc.__traceback__
+    while tb is not None:
+        name = tb.tb_frame.f_code.co_filename
+        if "viser/infra/" in name.replace("\\", "/"):
+            return True
+        tb = tb.tb_next
+    return False
 
 
 def readout_table(lesson: Lesson, readouts: dict[str, Any]) -> str:

@@ -461,7 +461,7 @@ def _spawn_lab(port: int) -> subprocess.Popen[bytes]:
     )
 
 
-def _stop(proc: subprocess.Popen[bytes]) -> None:
+def _stop(proc: subprocess.Popen[Any]) -> None:
     if proc.poll() is None:
         proc.terminate()
         try:
@@ -753,6 +753,89 @@ def interaction(counts: tuple[int, ...], window: float, changes: int) -> dict:
     return out
 
 
+def followers(n_clients: int, window: float, host: str = "127.0.0.2") -> dict[str, Any]:
+    """``n_clients`` tabs following the class session, through the relay, as a class does: a
+    network-mode ``serve.py`` on a loopback alias, students with the class link (cookie), the
+    class playing in presenter mode. Each follower is relayed to the lesson's class server,
+    where the class is drawn once per frame for all of them. Server CPU is the whole lab
+    process (utime + stime); per relayed message it is that CPU over the windows relayed."""
+    import http.client
+    import urllib.request
+    from urllib.parse import urlsplit
+
+    port = free_ports(1, 8450)[0]
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [sys.executable, str(ROOT / "serve.py"), "--host", host, "--port", str(port)],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        link = token = None
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            if line.startswith("Class link"):
+                link = line.split()[-1]
+            if line.startswith("Instructor token"):
+                token = line.split(":", 1)[1].strip()
+            if line.startswith("Ready"):
+                break
+        if not link or not token:
+            raise RuntimeError("serve.py printed no class link or token")
+        u = urlsplit(link)
+        conn = http.client.HTTPConnection(u.hostname or host, u.port, timeout=10)
+        conn.request("GET", u.path)
+        cookie = (conn.getresponse().getheader("set-cookie") or "").split(";", 1)[0]
+        from wmr_lab.lab import registry
+
+        lesson = registry.all_lessons()[0].id
+        api = f"http://{host}:{port}/api/lessons/{lesson}"
+        for method, path, body in (("PUT", "/presenter", b'{"on": true}'), ("POST", "/play", b"")):
+            req = urllib.request.Request(
+                f"{api}{path}?token={token}",
+                data=body,
+                method=method,
+                headers={"Content-Type": "application/json"},
+            )
+            urllib.request.urlopen(req, timeout=10).close()
+
+        async def case() -> dict[str, Any]:
+            url = f"ws://{host}:{port}/lessons/{lesson}"
+            clients = [
+                SyntheticClient(url, headers={"Cookie": cookie}, source=source_for(k + 100))
+                for k in range(n_clients)
+            ]
+            for c in clients:
+                await c.connect()
+                await asyncio.sleep(0.02)
+            await asyncio.sleep(3.0)
+            cpu0, w0 = _proc_cpu_s(proc.pid), time.perf_counter()
+            n0 = [len(c.arrivals) for c in clients]
+            await asyncio.sleep(window)
+            cpu1, w1 = _proc_cpu_s(proc.pid), time.perf_counter()
+            fps = [(len(c.arrivals) - k) / (w1 - w0) for c, k in zip(clients, n0, strict=True)]
+            gaps = [c.max_gap(w0, w1) for c in clients]
+            for c in clients:
+                await c.close()
+            cpu = (cpu1 - cpu0) / (w1 - w0)
+            windows = sum(fps)
+            return {
+                "clients": n_clients,
+                "fps_per_client": stats(fps),
+                "max_gap_s": max(gaps),
+                "server_cpu_cores": cpu,
+                "server_cpu_per_client": cpu / n_clients,
+                "server_us_per_relayed_window": 1e6 * cpu / max(windows, 1e-9),
+            }
+
+        return asyncio.run(case())
+    finally:
+        _stop(proc)
+
+
 # --------------------------------------------------------------------------- report
 def targets(res: dict) -> list[dict]:
     rows = []
@@ -809,6 +892,15 @@ def targets(res: dict) -> list[dict]:
             f"{fps:.0f} fps/client, {cpu:.2f} cores",
             ">= 30 fps, < 1 core",
             fps >= 30 and cpu < 1,
+        )
+    fo = it.get("followers")
+    if isinstance(fo, dict) and "fps_per_client" in fo:
+        fps, cpu = fo["fps_per_client"]["median"], fo["server_cpu_cores"]
+        add(
+            f"{fo['clients']} followers of the class",
+            f"{fps:.0f} fps/client, {cpu:.2f} cores",
+            ">= 20 fps, < 1 core",
+            fps >= 20 and cpu < 1,
         )
     st = res.get("startup", {}).get("ready_s")
     if st and st.get("n"):
@@ -900,6 +992,18 @@ def format_report(res: dict) -> str:
             f" ({c['changes_answered']}/{c['changes_sent']}); received p50 "
             f"{c['change_to_scene_received_ms'].get('median', math.nan):.2f}"
         )
+    fo = it.get("followers")
+    if isinstance(fo, dict):
+        if "error" in fo:
+            lines.append(f"  followers: {fo['error']}")
+        elif "fps_per_client" in fo:
+            lines.append(
+                f"  {fo['clients']} tabs following the class (network mode, through the relay): "
+                f"{_fmt(fo['fps_per_client'], 1, ' fps')} per client, max gap "
+                f"{fo['max_gap_s']:.2f} s; server {fo['server_cpu_cores']:.2f} cores "
+                f"({fo['server_cpu_per_client']:.4f}/client, "
+                f"{fo['server_us_per_relayed_window']:.0f} µs per relayed window)"
+            )
     ss = it.get("server_side")
     if isinstance(ss, dict):
         if "error" in ss:
@@ -982,6 +1086,10 @@ def run(quick: bool = False, sections: tuple[str, ...] | None = None, tiny: bool
             res["interaction"]["server_side"] = server_side_latency(20 if quick else 60)
         except Exception as exc:
             res["interaction"]["server_side"] = {"error": f"{type(exc).__name__}: {exc}"}
+        try:
+            res["interaction"]["followers"] = followers(20 if quick else 60, 2.0 if quick else 5.0)
+        except Exception as exc:
+            res["interaction"]["followers"] = {"error": f"{type(exc).__name__}: {exc}"}
     else:
         res["interaction"] = {"skipped": "not run"}
     if "startup" in want:
