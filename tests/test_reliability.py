@@ -368,7 +368,8 @@ def test_edge_values_headless(lesson_id: str, combo: int) -> None:
 
 @pytest.fixture(scope="module")
 def http() -> TestClient:
-    with TestClient(create_app(None)) as c:
+    # this test reads every edge case's trajectory: a heavy-read limit fit for one fast client
+    with TestClient(create_app(None, heavy_reads=(1000.0, 1000.0))) as c:
         yield c
 
 

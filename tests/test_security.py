@@ -201,3 +201,14 @@ def test_serve_on_another_loopback_address_warns_and_requires_a_token() -> None:
         proc.send_signal(signal.SIGTERM)
         _, err_text = proc.communicate(timeout=10)
     assert "WARNING" in err_text and "reachable from the network" in err_text
+
+
+def test_heavy_reads_are_rate_limited_per_client() -> None:
+    """A whole trajectory (or an export) per request: 10 at once, then 4 a second per client;
+    beyond that 429, and the lab keeps answering light reads."""
+    with TestClient(create_app(None)) as c:
+        codes = [c.get("/api/lessons/icr/trajectory?format=csv").status_code for _ in range(14)]
+        assert codes[:10] == [200] * 10 and 429 in codes[10:], codes
+        assert c.get("/api/lessons/icr/state").status_code == 200
+        time.sleep(0.6)  # the bucket refills at 4 per second
+        assert c.get("/api/lessons/icr/trajectory").status_code == 200

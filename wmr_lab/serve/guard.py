@@ -30,6 +30,7 @@ from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
+HEAVY_READS = ("/trajectory", "/export")  # GETs that build a whole run: rate-limited per client
 # headers a request may carry once: two Origin (or Host) headers are refused with 403
 SINGLE_HEADERS = frozenset({"host", "origin", "sec-fetch-site"})
 _SURROGATE_ESCAPE = re.compile(rb"\\u[dD][89a-fA-F]")
@@ -94,6 +95,8 @@ class Guard:
         max_body: int = 64 * 1024,
         rate: float = 100.0,
         burst: float = 200.0,
+        heavy_rate: float = 4.0,
+        heavy_burst: float = 10.0,
     ) -> None:
         self.app = app
         self.token = token
@@ -101,6 +104,9 @@ class Guard:
         self.max_body = max_body
         self.rate = rate
         self.burst = burst
+        # heavy reads (a whole trajectory, an export): their own, tighter bucket per client
+        self.heavy_rate, self.heavy_burst = heavy_rate, heavy_burst
+        self._heavy: dict[str, tuple[float, float]] = {}
         self._buckets: dict[str, tuple[float, float]] = {}
         self._lock = threading.Lock()
 
@@ -118,17 +124,19 @@ class Guard:
         )
         await send({"type": "http.response.body", "body": body})
 
-    def _allow_rate(self, client: str) -> bool:
+    def _allow_rate(self, client: str, heavy: bool = False) -> bool:
+        buckets = self._heavy if heavy else self._buckets
+        rate, burst = (self.heavy_rate, self.heavy_burst) if heavy else (self.rate, self.burst)
         now = time.monotonic()
         with self._lock:
-            tokens, last = self._buckets.get(client, (self.burst, now))
-            tokens = min(self.burst, tokens + (now - last) * self.rate)
+            tokens, last = buckets.get(client, (burst, now))
+            tokens = min(burst, tokens + (now - last) * rate)
             if tokens < 1.0:
-                self._buckets[client] = (tokens, now)
+                buckets[client] = (tokens, now)
                 return False
-            self._buckets[client] = (tokens - 1.0, now)
-            if len(self._buckets) > 10_000:  # bounded memory
-                self._buckets.clear()
+            buckets[client] = (tokens - 1.0, now)
+            if len(buckets) > 10_000:  # bounded memory
+                buckets.clear()
             return True
 
     async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
@@ -148,6 +156,12 @@ class Guard:
             await self._deny(send, 403, f"host {host!r} is not this lab's address")
             return
         method = scope["method"].upper()
+        path = scope.get("path", "")
+        if method == "GET" and path.endswith(HEAVY_READS):
+            client = (scope.get("client") or ("?", 0))[0]
+            if not self._allow_rate(client, heavy=True):
+                await self._deny(send, 429, "too many heavy reads (trajectory, export); slow down")
+                return
         if method not in SAFE_METHODS:
             origin = headers.get("origin")
             if origin is not None:

@@ -120,6 +120,7 @@ def create_app(
     allowed_hosts: list[str] | None = None,
     join_code: str | None = None,
     relay_settings: RelaySettings | None = None,
+    heavy_reads: tuple[float, float] = (4.0, 10.0),
 ) -> FastAPI:
     """The app. ``lab`` (a :class:`wmr_lab.serve.live.Lab`) is started and stopped with the app.
 
@@ -225,7 +226,13 @@ def create_app(
     if lab is not None:  # the viewers, on this one port (wmr_lab.serve.relay)
         hosts = {h.lower() for h in allowed_hosts} if allowed_hosts else None
         app.include_router(make_relay_router(lab, make_admit(roles, hosts), relay_settings))
-    app.add_middleware(Guard, token=token, allowed_hosts=allowed_hosts)
+    app.add_middleware(
+        Guard,
+        token=token,
+        allowed_hosts=allowed_hosts,
+        heavy_rate=heavy_reads[0],  # trajectory/export GETs per second per client
+        heavy_burst=heavy_reads[1],
+    )
     app.add_middleware(NetworkGate, roles=roles)  # outermost: runs before the guard
     app.mount(DOCS_ASSETS_URL, StaticFiles(directory=docs_assets_dir()), name="docs-assets")
     app.mount("/static", StaticFiles(directory=STATIC_DIR), name="static")
