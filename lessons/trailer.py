@@ -220,7 +220,7 @@ def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
 def _status(s: Any, p: Params, theta: float) -> str:
     phase, jk = Phase(round(s.ww_phase)), p.model.jackknife
     if s.stopped >= 0.5:
-        return "jackknifed: |θ| reached 90°, the trailer hits the tractor. Press Reset."
+        return "jackknifed: |θ| reached 90°, the trailer hits the tractor. Press Restart."
     if p.speed < 0.0 and jk is not None and abs(theta) > jk:
         return (
             f"JACKKNIFE: |θ| = {math.degrees(abs(theta)):.0f}° > θ_jk = {math.degrees(jk):.0f}°: "

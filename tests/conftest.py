@@ -108,7 +108,10 @@ class Recorder:
                 self.adds.append((kind, name))
             if kind.endswith(("on_update", "on_click")):
                 return lambda fn: fn
-            return FakeHandle(self, kind.split(".")[-1], name)
+            handle = FakeHandle(self, kind.split(".")[-1], name)
+            if "initial_value" in kwargs:  # an input shows its initial value, as viser's do
+                object.__getattribute__(handle, "_values")["value"] = kwargs["initial_value"]
+            return handle
 
         return call
 

@@ -215,3 +215,21 @@ def test_break_away_continues_from_the_class_state_then_runs_alone() -> None:
     assert own.t == pytest.approx(1.5)
     with pytest.raises(ValueError, match="cannot adopt"):
         own.adopt(wmr_lab.open_lesson("omni"))
+
+
+def test_restart_and_reset_over_http_mean_what_the_viewer_buttons_mean() -> None:
+    from fastapi.testclient import TestClient
+
+    from wmr_lab.serve.web import create_app
+
+    with TestClient(create_app(None)) as c:
+        base = "/api/lessons/icr"
+        c.patch(f"{base}/params", json={"steer": 0.3})
+        c.put(f"{base}/speed", json={"speed": 3.0})
+        c.post(f"{base}/advance", json={"seconds": 1.0})
+        s = c.post(f"{base}/restart").json()
+        assert s["t"] == 0.0 and s["playing"] is True and s["speed"] == 3.0
+        assert c.get(f"{base}/params").json()["steer"] == 0.3
+        s = c.post(f"{base}/reset").json()
+        assert s["t"] == 0.0 and s["playing"] is False and s["speed"] == 1.0
+        assert abs(c.get(f"{base}/params").json()["steer"] - 0.3490658503988659) < 1e-12

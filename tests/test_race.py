@@ -127,3 +127,29 @@ def test_only_local_and_instructor_tabs_can_present(
     session._on_presenter(SimpleNamespace(target=SimpleNamespace(value="Next ▶")))
     assert session.is_presenter == presents
     assert ((cs.presenter, cs.next_event.is_set()) == before) == (not presents)
+
+
+def test_restart_keeps_settings_and_plays_defaults_restore_and_pause(fake_scene: Any) -> None:
+    """One meaning in the viewer, the API and Python: *Restart* keeps the parameters and the
+    playback speed, t = 0, a fresh recording, playing; *Defaults* restores the factory
+    parameters and 1×, t = 0, paused."""
+    lesson = registry.get("icr")
+    lab = Lab(lessons=[lesson])
+    tab = Session(lab, lesson, fake_scene())
+    run = tab.own_run
+    run.set(steer=0.35, speed=1.4)
+    run.set_speed(2.5)
+    run.advance(1.0)
+    run.pause()
+
+    def press(which: str) -> None:
+        tab._on_run_button(SimpleNamespace(target=SimpleNamespace(value=which)))
+
+    press("Restart")
+    assert run.t == 0.0 and run.playing and run.speed == 2.5
+    assert run.params["steer"] == 0.35 and run.params["speed"] == 1.4
+    assert len(run.history) == 1  # the trail starts again
+    run.advance(0.5)
+    press("Defaults")
+    assert run.t == 0.0 and not run.playing and run.speed == 1.0
+    assert run.params == lesson.defaults()

@@ -531,8 +531,8 @@ def test_faults_in_a_live_lab_stay_in_their_session(ports: Any) -> None:
                 lambda: good.run.t > t0 + 0.2 and len(good_c.arrivals) > frames0 + 3, 30.0
             )
             assert lab._thread is not None and lab._thread.is_alive()
-            # Reset from the faulty tab (the browser's button press) recovers it
-            await bad_c.press("GuiButtonGroupMessage", "Run", "Reset")
+            # Defaults from the faulty tab (the browser's button press) recovers it
+            await bad_c.press("GuiButtonGroupMessage", "Run", "Defaults")
             assert await wait_until(lambda: bad.run.error is None, 20.0)
             assert bad.run.t < 0.2
             # Play runs it again, until the injected fault trips once more

@@ -4,7 +4,7 @@ One lab (all registered lessons, in this process, free ports) and one browser co
 session; one page per lesson, opened once (``?fixedDpr=1`` so canvas captures keep their size)
 and shared by that lesson's tests. Scene assertions read the 3D canvas's own pixels (it keeps its
 drawing buffer), never a page screenshot that includes the panel. Sliders are moved by filling
-their number box (arrow keys on a slider also orbit viser's camera), and the camera pose is
+their number box (arrow keys on a focused slider step it: see the keyboard test), and the camera pose is
 checked to be unchanged wherever two captures are compared. Waiting is by condition with
 generous timeouts; nothing asserts on wall-clock time.
 """
@@ -293,15 +293,15 @@ def inputs_show_defaults(lp: LessonPage) -> None:
                 lambda select=select, p=p: select.input_value() == p.default,
                 f"{p.name} at its default {p.default!r}",
             )
-    speed, _ = slider_parts(page, "Speed (×)")
+    speed, _ = slider_parts(page, "Playback speed (×)")
     wait_for(lambda: float(speed.get_attribute("aria-valuenow")) == 1.0, "speed slider at 1")
 
 
 def pause_and_reset(lp: LessonPage) -> None:
-    """Pause and Reset through the panel; return once the session and the page agree."""
+    """Pause and Defaults through the panel; return once the session and the page agree."""
     lp.click("Pause")
     wait_for(lambda: lp.session.run.playing is False, "the session to pause")
-    lp.click("Reset")
+    lp.click("Defaults")
     defaults = lp.lesson.defaults()
     wait_for(
         lambda: lp.session.run.t == 0.0 and lp.session.run.params == defaults,
@@ -513,7 +513,7 @@ def test_sliders_are_there(lp: LessonPage) -> None:
         )
         assert math.isclose(lo, shown(p, p.min), abs_tol=1e-6), f"{p.name}: min {lo}"
         assert math.isclose(hi, shown(p, p.max), abs_tol=1e-6), f"{p.name}: max {hi}"
-    speed, _ = slider_parts(page, "Speed (×)")
+    speed, _ = slider_parts(page, "Playback speed (×)")
     assert speed.count() == 1
 
 
@@ -549,6 +549,36 @@ def test_slider_changes_readouts_and_scene(lp: LessonPage) -> None:
     print(f"{lesson.id}: {p.name} -> {target}: {moved} pixels changed")
 
 
+def test_arrow_keys_on_a_slider_step_it_and_leave_the_camera(lp: LessonPage) -> None:
+    """Keyboard use: ArrowRight on a focused slider steps that slider; the camera stays where it
+    was (viser's client also orbits on arrow keys: the lab's page script stops them at the
+    slider). Paused, so nothing else moves."""
+    page, lesson = lp.page, lp.lesson
+    pause_and_reset(lp)
+    p = next(p for p in lesson.params if p.kind == "float")
+    thumb, _ = slider_parts(page, input_label(p))
+    before_value = float(thumb.get_attribute("aria-valuenow"))
+    cam = tools.camera_pose(page)
+    thumb.focus()
+    for _ in range(3):  # held for a few frames, as a person presses: an orbit would show
+        page.keyboard.press("ArrowRight", delay=100)
+        time.sleep(0.3)
+    wait_for(
+        lambda: float(thumb.get_attribute("aria-valuenow")) > before_value, "the slider to step"
+    )
+    time.sleep(0.5)  # an orbit would have moved the camera by now
+    assert np.allclose(tools.camera_pose(page), cam, atol=1e-9), "arrow keys moved the camera"
+    shown = float(thumb.get_attribute("aria-valuenow"))
+    want = before_value + 3 * p.step * p.display_scale
+    assert math.isclose(shown, min(want, p.max * p.display_scale), rel_tol=1e-6, abs_tol=1e-6)
+    wait_for(
+        lambda: math.isclose(
+            lp.session.run.params[p.name] * p.display_scale, shown, rel_tol=1e-6, abs_tol=1e-6
+        ),
+        "the session to take the stepped value",
+    )
+
+
 def test_reset_restores_defaults(lp: LessonPage) -> None:
     pause_and_reset(lp)
     page, lesson = lp.page, lp.lesson
@@ -560,14 +590,14 @@ def test_reset_restores_defaults(lp: LessonPage) -> None:
     choices = [p for p in lesson.params if p.kind == "choice"]
     for p in choices[:1]:
         set_choice(lp, p, next(c for c in p.choices if c != p.default))
-    _, speed_box = slider_parts(page, "Speed (×)")
+    _, speed_box = slider_parts(page, "Playback speed (×)")
     speed_box.fill("2.5", force=True)
     wait_for(lambda: lp.session.run.speed == 2.5, "the session speed 2.5")
     lp.click("Play")
     wait_for(lambda: lp.session.run.t > 0.2, "the simulation to run")
     lp.click("Pause")
 
-    lp.click("Reset")
+    lp.click("Defaults")
     defaults = lesson.defaults()
     wait_for(
         lambda: lp.session.run.params == defaults and lp.session.run.speed == 1.0,

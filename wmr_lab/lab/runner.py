@@ -144,9 +144,9 @@ class LessonRun:
         self._speed = 1.0
         self._error: str | None = None
         self._version = 0  # bumped on every change a viewer must redraw
-        self._params: Params = self.lesson.defaults()
+        self._params = self._defaults_with(params)
         self.t = 0.0
-        self.reset(params)
+        self._restart()
 
     # --- what the run is doing (read-only outside) ---------------------------------------
     @property
@@ -174,7 +174,9 @@ class LessonRun:
         """Run on; a run paused by an error must be restarted or reset first."""
         with self.lock:
             if self._error:
-                raise SimulationError(f"paused after an error: {self._error} Reset first.")
+                raise SimulationError(
+                    f"paused after an error: {self._error} Press Restart (or Defaults) first."
+                )
             self._playing = True
             self._version += 1
 
@@ -218,8 +220,8 @@ class LessonRun:
                 restart = any(
                     self.lesson.param(k).restarts and old[k] != v for k, v in clean.items()
                 )
-                if restart:
-                    self.restart()
+                if restart:  # a start-only parameter: the run starts again with it
+                    self._restart()
                 else:
                     self._history.note_params(self.t, self._params)
                     self._version += 1
@@ -230,20 +232,31 @@ class LessonRun:
         return self._params[name]
 
     # --- state ----------------------------------------------------------------------
-    def reset(self, params: Mapping[str, Any] | None = None, *, speed: float | None = None) -> None:
-        """Parameters back to the defaults (then ``params`` applied), state to initial, t = 0;
-        the playback speed too when ``speed`` is given."""
+    def _defaults_with(self, params: Mapping[str, Any] | None) -> Params:
+        base = self.lesson.defaults()
+        return base.replace(**self.lesson.validate(params)) if params else base
+
+    def reset(self, params: Mapping[str, Any] | None = None, *, speed: float = 1.0) -> None:
+        """**Defaults**: the factory parameters (then ``params`` applied), 1× playback (or
+        ``speed``), t = 0, a fresh recording, paused. The viewer's *Defaults* button and
+        ``POST /api/lessons/{id}/reset`` mean the same."""
         with self.lock:
-            base = self.lesson.defaults()
-            if params:
-                base = base.replace(**self.lesson.validate(params))
-            if speed is not None:
-                self.set_speed(speed)
+            base = self._defaults_with(params)
+            self.set_speed(speed)
             self._params = base
-            self.restart()
+            self._restart()
+            self._playing = False
 
     def restart(self) -> None:
-        """State back to ``initial(params)`` and t = 0, keeping the parameters."""
+        """**Restart**: the same parameters and playback speed, t = 0, a fresh recording (the
+        trails clear), playing. The viewer's *Restart* button and ``POST …/restart``."""
+        with self.lock:
+            self._restart()
+            self._playing = True
+            self._version += 1
+
+    def _restart(self) -> None:
+        """State back to ``initial(params)`` and t = 0, keeping the parameters and play state."""
         with self.lock:
             state = np.asarray(self.lesson.initial(self._params), dtype=float)
             self._check_state(state, "initial state")
@@ -286,7 +299,7 @@ class LessonRun:
         if state.shape != (len(self.lesson.state_names),):
             raise SimulationError(
                 f"lesson '{self.lesson.id}': {what} has shape {state.shape}, "
-                f"expected ({len(self.lesson.state_names)},); paused. Reset to continue."
+                f"expected ({len(self.lesson.state_names)},); paused. Press Restart (or Defaults) to continue."
             )
         if not all(map(math.isfinite, state.tolist())):
             bad = [
@@ -296,7 +309,7 @@ class LessonRun:
             ]
             raise SimulationError(
                 f"lesson '{self.lesson.id}': the simulation diverged at t = {self.t:.3f} s "
-                f"({', '.join(bad)} not finite); paused. Reset, or choose gentler parameters."
+                f"({', '.join(bad)} not finite); paused. Press Defaults, or choose gentler parameters and Restart."
             )
 
     def _record(self) -> None:
@@ -332,7 +345,7 @@ class LessonRun:
     def _fail(self, exc: Exception, what: str) -> NoReturn:
         self._error = (
             f"lesson '{self.lesson.id}': {what} at t = {self.t:.3f} s "
-            f"({type(exc).__name__}: {exc}); paused. Reset to continue."
+            f"({type(exc).__name__}: {exc}); paused. Press Restart (or Defaults) to continue."
         )
         self._playing = False
         self._version += 1

@@ -163,12 +163,21 @@ def make_router(
 
     @router.post("/lessons/{lesson_id}/reset")
     def reset(lesson_id: str) -> dict[str, Any]:
-        """Parameters, state and playback speed (1×) back to the defaults; paused. (The same
-        as the viewer's Reset, which also restores 1×.)"""
+        """**Defaults**: the factory parameters, 1× playback, t = 0, trails cleared, paused (the
+        viewer's *Defaults* button)."""
         cs = cs_of(lesson_id)
-        with cs.run.lock:
-            cs.run.reset(speed=1.0)
-            cs.run.pause()
+        cs.run.reset()
+        return state_of(cs)
+
+    @router.post("/lessons/{lesson_id}/restart")
+    def restart(lesson_id: str) -> dict[str, Any]:
+        """**Restart**: the same parameters and playback speed, t = 0, trails cleared, playing
+        (the viewer's *Restart* button)."""
+        cs = cs_of(lesson_id)
+        try:
+            cs.run.restart()
+        except SimulationError as exc:  # the initial state itself is not valid
+            raise HTTPException(409, str(exc)) from None
         return state_of(cs)
 
     @router.post("/lessons/{lesson_id}/play")

@@ -187,15 +187,15 @@ class Session:
         with controls:
             self.caption_md = gui.add_markdown("", visible=False)
             self.status = gui.add_markdown("")
-            row = gui.add_button_group("Run", ("Pause", "Play", "Reset"))
+            row = gui.add_button_group("Run", ("Pause", "Play", "Restart", "Defaults"))
             row.on_click(self._on_run_button)
             self.speed = gui.add_slider(
-                "Speed (×)",
+                "Playback speed (×)",
                 min=0.1,
                 max=5.0,
                 step=0.1,
                 initial_value=1.0,
-                hint="Simulation speed: slow motion below 1, fast-forward above",
+                hint="How fast simulated time runs: slow motion below 1, fast-forward above",
             )
             self.speed.on_update(self._on_speed)
             with gui.add_folder("Parameters"):
@@ -348,9 +348,11 @@ class Session:
                     run.play()
                 except SimulationError as exc:
                     self.client.add_notification("Paused after an error", str(exc), color="red")
-            elif which == "Reset":
-                run.reset(speed=1.0)
-        if which == "Reset":
+            elif which == "Restart":
+                run.restart()
+            elif which == "Defaults":
+                run.reset()
+        if which == "Defaults":
             self._syncing = True
             try:
                 self.speed.value = 1.0

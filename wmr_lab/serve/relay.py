@@ -44,11 +44,36 @@ class RelaySettings:
     max_sessions: int = 24  # open viewer connections per client address
 
 
+PAGE_SCRIPT = b"""<script>
+/* WMR Lab: arrow and paging keys on a focused slider, input or selector move that control
+   only. viser's client also orbits the camera on them, from a listener on the document: the
+   key is stopped at the body, after the control (inside the page's root) has handled it. */
+addEventListener("DOMContentLoaded", function () {
+  var keys = ["ArrowLeft", "ArrowRight", "ArrowUp", "ArrowDown", "PageUp", "PageDown",
+              "Home", "End"];
+  document.body.addEventListener("keydown", function (e) {
+    var t = e.target;
+    if (keys.indexOf(e.key) >= 0 && t && t.closest &&
+        t.closest('[role="slider"], input, textarea, select, [role="combobox"]')) {
+      e.stopPropagation();
+    }
+  });
+});
+</script>
+"""
+
+
 def viewer_page() -> bytes:
-    """viser's client page (one self-contained HTML file in the viser wheel)."""
+    """viser's client page (one self-contained HTML file in the viser wheel), with our small
+    script (:data:`PAGE_SCRIPT`) at the start of its head."""
     import viser
 
-    return (Path(viser.__file__).parent / "client" / "build" / "index.html").read_bytes()
+    page = (Path(viser.__file__).parent / "client" / "build" / "index.html").read_bytes()
+    head = page.find(b"<head>")
+    if head < 0:  # a page of another shape: serve it as it is
+        return page
+    at = head + len(b"<head>")
+    return page[:at] + b"\n" + PAGE_SCRIPT + page[at:]
 
 
 class _Bucket:
