@@ -211,6 +211,12 @@ def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
         status = "no single ICR: the front axle lines are parallel, the tyres scrub"
     else:
         status = "no single ICR: the front axle lines miss the rear one, the tyres scrub"
+    if turning and mm.radius is not None and abs(mm.radius) < 0.5 * p.track:
+        status = (  # R < d/2: no car steers so; φ_i has passed 90° (the inner wheel points back)
+            f"warning: C lies between the rear wheels (|R| = {abs(mm.radius):.2f} m < d/2 = "
+            f"{0.5 * p.track:.2f} m): the inner front wheel is steered past 90° and the inner "
+            f"rear wheel rolls backwards. {status}"
+        )
     slips = dict(zip(("rl", "rr", "fl", "fr"), mm.slip_angles, strict=True))
     return {
         "status": status,

@@ -109,7 +109,7 @@ READOUTS = (
     Readout("slip_speed", "Right-rear slip r θ̇_r − v_contact", "m/s", 4),
     Readout("slip_ratio", "Right-rear slip ratio λ", digits=4),
     Readout("rear_radius", "Centre C′ the rear wheels imply", "m"),
-    Readout("psi", "Heading ψ", "rad", 2, "°", 180 / math.pi),
+    degrees_readout("psi", "Heading ψ", wrap=True),
 )
 
 

@@ -192,7 +192,7 @@ READOUTS = (
     _rate_readout("mismatch_rot", "commanded − achieved by wheels: |Δψ̇|"),
     Readout("x", "x (world)", "m"),
     Readout("y", "y (world)", "m"),
-    degrees_readout("psi", "heading ψ"),
+    degrees_readout("psi", "heading ψ", wrap=True),
 )
 
 

@@ -127,7 +127,7 @@ READOUTS = (
     Readout("x", "x", "m"),
     Readout("y", "y", "m"),
     degrees_readout("phi", "Heading φ (wrapped)", 1),
-    degrees_readout("roll", "Wheel rotation θ", 0),
+    turns_readout("roll", "Wheel rotation θ"),
     Readout("distance", "Distance to target", "m"),
     degrees_readout("heading_error", "Heading error to target", 1),
 )

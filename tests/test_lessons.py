@@ -351,3 +351,19 @@ def test_lessons_are_frozen_values() -> None:
     for lesson in LESSONS:
         half = dataclasses.replace(lesson, dt=lesson.dt / 2)
         assert half.dt == lesson.dt / 2 and half.id == lesson.id
+
+
+def test_headings_are_shown_wrapped_and_wheel_rolls_as_turns() -> None:
+    """Readouts a student can read: a heading of 636° shows as −84.00 °, −180° as 180.00 °; a
+    wheel that rolled 11 009° shows 30.58 turns. The values themselves (API, CSV) are not
+    changed."""
+    from wmr_lab.lab.lesson import degrees_readout, turns_readout
+
+    heading = degrees_readout("psi", "Heading ψ", wrap=True)
+    assert heading.format(math.radians(636.0)) == "-84.00 °"
+    assert heading.format(math.radians(-180.0)) == "180.00 °"
+    assert heading.format(math.radians(3122.0)) == "-118.00 °"
+    assert degrees_readout("psi", "ψ").format(math.radians(636.0)) == "636.00 °"  # unwrapped
+    assert turns_readout("roll", "Wheel rotation θ").format(math.radians(11009.0)) == "30.58 turns"
+    wrapped = {r.name for lesson in registry.all_lessons() for r in lesson.readout_specs if r.wrap}
+    assert {"psi"} <= wrapped

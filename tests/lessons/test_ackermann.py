@@ -192,3 +192,16 @@ def test_view_markers_follow_the_mismatch(fake_scene):
     assert h["cross"][0].visible is True and h["cross"][1].visible is True
     assert h["slip"].visible is True and h["meet"].visible is False  # parallel: no meeting
     assert h["gap_label"].text == "gap 0.80 m"
+
+
+def test_an_icr_between_the_rear_wheels_is_warned() -> None:
+    """l = 0.5 m, d = 2 m, φ = 40°: R = 0.60 m < d/2, φ_i = 128.9°: the status must say that C
+    lies between the rear wheels, not just "no scrub"; at l = 1.2 m it must not."""
+    from wmr_lab.lab.runner import LessonRun
+
+    odd = LessonRun("ackermann", {"wheelbase": 0.5, "track": 2.0, "steer": math.radians(40)})
+    status = odd.readouts()["status"]
+    assert status.startswith("warning: C lies between the rear wheels"), status
+    assert math.degrees(odd.readouts()["phi_inner"]) > 90.0
+    normal = LessonRun("ackermann", {"wheelbase": 1.2, "track": 0.8, "steer": math.radians(40)})
+    assert not normal.readouts()["status"].startswith("warning"), normal.readouts()["status"]

@@ -64,6 +64,7 @@ __all__ = [  # what a lesson file takes with ``from wmr_lab.lab.lesson import *`
     "degrees_readout",
     "number",
     "toggle",
+    "turns_readout",
 ]
 
 ParamValue = float | str | bool
@@ -282,6 +283,7 @@ class Readout:
     digits: int = 3
     display_unit: str | None = None
     display_scale: float = 1.0
+    wrap: bool = False  # an angle shown wrapped to (−180°, 180°] (the value itself is not)
 
     def format(self, value: Any) -> str:
         if value is None:
@@ -290,7 +292,12 @@ class Readout:
             return value
         if isinstance(value, bool):
             return "yes" if value else "no"
-        v = float(value) * self.display_scale
+        v = float(value)
+        if self.wrap and math.isfinite(v):
+            v = math.remainder(v, 2.0 * math.pi)  # [−π, π]
+            if v <= -math.pi:
+                v = math.pi
+        v *= self.display_scale
         if not math.isfinite(v):
             return "not finite"
         if abs(v) < 0.5 * 10.0**-self.digits:
@@ -299,8 +306,15 @@ class Readout:
         return f"{v:.{self.digits}f} {unit}".rstrip()
 
 
-def degrees_readout(name: str, label: str, digits: int = 2) -> Readout:
-    return Readout(name, label, "rad", digits, "°", 180 / math.pi)
+def degrees_readout(name: str, label: str, digits: int = 2, *, wrap: bool = False) -> Readout:
+    """An angle in radians shown in degrees; ``wrap=True`` (a heading) shows it in
+    (−180°, 180°]."""
+    return Readout(name, label, "rad", digits, "°", 180 / math.pi, wrap)
+
+
+def turns_readout(name: str, label: str, digits: int = 2) -> Readout:
+    """An accumulated rotation in radians (a wheel's roll) shown as turns."""
+    return Readout(name, label, "rad", digits, "turns", 1 / (2 * math.pi))
 
 
 class StateLayout:

@@ -77,9 +77,14 @@ def port_is_free(host: str, port: int) -> bool:
     return True
 
 
+def _shown(x: float) -> float:
+    """A number as a slider shows it: without float noise (29.999999999… is 30)."""
+    return float(f"{float(x):.10g}")
+
+
 def _slider_value(param: Param, value: Any) -> float:
-    """The value the slider shows (degrees for angles), without float noise (29.999999999…)."""
-    return float(f"{float(value) * param.display_scale:.10g}")
+    """The value the slider shows (degrees for angles), without float noise."""
+    return _shown(float(value) * param.display_scale)
 
 
 class Session:
@@ -173,8 +178,9 @@ class Session:
         except Exception:  # camera may not be ready on very old clients; harmless
             log.debug("camera not set", exc_info=True)
 
-        gui.add_markdown(f"## {lesson.title}")
-        gui.add_markdown(self.lab.picker_markdown(lesson.id))
+        # the panel's header already shows the title (the server's label): no second copy
+        with gui.add_folder("Other lessons", expand_by_default=False):
+            gui.add_markdown(self.lab.picker_markdown(lesson.id))
         tabs = gui.add_tab_group()
         controls = tabs.add_tab("Controls", icon=None)
         text_tab = tabs.add_tab("Lesson")
@@ -244,9 +250,9 @@ class Session:
             s = p.display_scale
             h = gui.add_slider(
                 label,
-                min=p.min * s,
-                max=p.max * s,
-                step=p.step * s,
+                min=_shown(p.min * s),  # 60, not 59.99999999999999
+                max=_shown(p.max * s),
+                step=_shown(p.step * s),
                 initial_value=_slider_value(p, p.default),
                 hint=hint,
             )
@@ -516,8 +522,7 @@ class ClassView:
         server.scene.add_light_hemisphere(
             "/fill_light", sky_color=(255, 255, 255), ground_color=(120, 120, 130)
         )
-        gui.add_markdown(f"## {lesson.title}")
-        self.caption_md = gui.add_markdown("")
+        self.caption_md = gui.add_markdown("")  # the header shows the title (the label)
         self.status = gui.add_markdown("")
         leave = gui.add_button(
             "Explore on my own", hint="Leave the class and continue from here in your own session"
@@ -691,10 +696,10 @@ class Lab:
         parts = []
         for lesson in self.lessons:
             if lesson.id == current:
-                parts.append(f"**{lesson.title}**")
+                parts.append(f"- **{lesson.title}** (this one)")
             else:
-                parts.append(f"[{lesson.title}](/lessons/{lesson.id}/)")
-        return "Lessons: " + " · ".join(parts)
+                parts.append(f"- [{lesson.title}](/lessons/{lesson.id}/)")
+        return "\n".join(parts)
 
     def check_ports(self) -> None:
         """Nothing to check any more: the viewers bind OS-assigned ports on 127.0.0.1."""
