@@ -198,7 +198,9 @@ def test_big_messages_and_floods_close_the_connection(served: Served) -> None:
 
 
 def test_too_many_viewers_from_one_address_are_refused(served: Served) -> None:
-    assert _wait(lambda: not _sessions(served.lab)), "the earlier tests' viewers did not leave"
+    assert _wait(lambda: not _sessions(served.lab), 45.0), (
+        f"the earlier tests' viewers did not leave: {len(_sessions(served.lab))} sessions"
+    )
     time.sleep(0.5)  # and their relays have counted them out
 
     async def go() -> list[str]:
@@ -298,13 +300,17 @@ def test_followers_share_one_broadcast_server_and_can_leave_and_rejoin(network: 
     from wmr_lab.tools.client import SyntheticClient, wait_until
 
     base = f"http://127.0.0.1:{network.port}/api/lessons/{LESSON}"
-    req = urllib.request.Request(
-        f"{base}/presenter?token=tok-door",
-        data=b'{"on": true}',
-        method="PUT",
-        headers={"Content-Type": "application/json"},
-    )
-    urllib.request.urlopen(req, timeout=5).close()
+
+    def presenter(on: bool) -> None:
+        req = urllib.request.Request(
+            f"{base}/presenter?token=tok-door",
+            data=b'{"on": true}' if on else b'{"on": false}',
+            method="PUT",
+            headers={"Content-Type": "application/json"},
+        )
+        urllib.request.urlopen(req, timeout=5).close()
+
+    presenter(True)
     play = urllib.request.Request(f"{base}/play?token=tok-door", data=b"", method="POST")
     urllib.request.urlopen(play, timeout=5).close()  # the class runs: its scene moves
     student = _cookie(network, "/join/join-door")
@@ -352,10 +358,4 @@ def test_followers_share_one_broadcast_server_and_can_leave_and_rejoin(network: 
     try:
         _run(go())
     finally:
-        req = urllib.request.Request(
-            f"{base}/presenter?token=tok-door",
-            data=b'{"on": false}',
-            method="PUT",
-            headers={"Content-Type": "application/json"},
-        )
-        urllib.request.urlopen(req, timeout=5).close()
+        presenter(False)

@@ -99,13 +99,9 @@ def _gate(inner: Any) -> Any:
 def role_of(server: Any, client_id: int) -> str | None:
     """The role the relay gave this viser client's connection ("local" when the lab's own
     tools connect with the key but no role), or None for a connection without the key."""
-    connection = server._websock_server._live_connections.get(client_id)
-    if connection is None or connection.request is None:
+    if header_of(server, client_id, RELAY_HEADER) is None:
         return None
-    headers = connection.request.headers
-    if not _known(headers.get(RELAY_HEADER)):
-        return None
-    return str(headers.get(ROLE_HEADER) or "local")
+    return header_of(server, client_id, ROLE_HEADER) or "local"
 
 
 def header_of(server: Any, client_id: int, name: str) -> str | None:
