@@ -45,7 +45,9 @@ some point, shown by the red marker and arc) turns no wheel, so the wheels can n
 nor stop it, and the wheel rates always sum to zero. The lesson then drops the part of your
 command along that motion (least squares, the pseudo-inverse of [R]) and says so in the status.
 Before that, the condition number of [R] grows and the status warns: the weakest motion needs
-almost no wheel motion, so small wheel-rate errors make large errors in it.
+almost no wheel motion, so small wheel-rate errors make large errors in it. The number is taken
+with ψ̇ measured as a speed at the robot's characteristic length L_c (the RMS of the Lᵢ), so it
+is the same in metres or millimetres (cond of [R] itself is not: its ψ̇ column has other units).
 
 **Sliding speeds only.** The same contact equations give σ = [S] (ẋ, ẏ, ψ̇)ᵀ with
 σᵢ = (ẋ cos βᵢ + ẏ sin βᵢ) / sin α: the ψ̇ column of [S] is zero (rotation slides no barrel), so
@@ -183,7 +185,7 @@ READOUTS = (
     Readout("det_R", "det[R] (three-omni)", "1/m²", 1),
     Readout("rank_R", "rank of [R]", digits=0),
     Readout("s_min", "smallest singular value of [R]"),
-    Readout("cond", "condition number of [R]", digits=2),
+    Readout("cond", "condition number of [R] (unit-free: ψ̇ at L_c)", digits=2),
     Readout("rank_S", "rank of [S] (sliding speeds)", digits=0),
     Readout("u_move", "robot moves: ẋ (body)", "m/s", 4),
     Readout("v_move", "robot moves: ẏ (body)", "m/s", 4),
@@ -286,6 +288,7 @@ def prepare(p: Params) -> Kin:
     else:
         theta_dot = wm @ cmd
     r_sol = omni.solve_body_velocity(wm, theta_dot)
+    cond, _ = omni.unit_free_condition_number(wm)  # κ of [R], ψ̇ at L_c: same in any unit
     achieved = contact_twist(g, theta_dot)[0]
     if not p.sliding_only:
         # determined: move as the wheels' contact kinematics say; singular: pseudo-inverse
@@ -299,7 +302,7 @@ def prepare(p: Params) -> Kin:
             lost = _null_twist(sm)
     elif r_sol.rank < 3:
         lost = _null_twist(wm)
-    elif r_sol.condition_number > COND_WARN:
+    elif cond > COND_WARN:
         weak = _null_twist(wm)
     d, a = _drives_axles(g)
     return Kin(
@@ -314,7 +317,7 @@ def prepare(p: Params) -> Kin:
         rank_r=r_sol.rank,
         rank_s=s_sol.rank,
         s_min=r_sol.smallest_singular_value,
-        cond=r_sol.condition_number,
+        cond=cond if r_sol.rank == 3 else math.inf,
         det=omni.omni_det(L, p.r, p.alpha) if three else None,
         lost=lost,
         weak=weak,

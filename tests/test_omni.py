@@ -535,3 +535,21 @@ def test_bad_arguments_name_the_argument():
         mecanum_geometry(0.2, 0.0, 0.05)
     with pytest.raises(ValueError, match="dt"):
         omni_step([0, 0, 0], [1, 1, 1], [0.2, 0.2, 0.2], 0.05, -0.1)
+
+
+def test_the_condition_number_is_unit_free() -> None:
+    """The same robot in metres and in millimetres: the raw cond([R]) changes (its ψ̇ column
+    has other units than the ẋ, ẏ columns), the unit-free κ does not."""
+    from wmr_lab.physics.omni import omni_matrix, unit_free_condition_number
+
+    L, r, alpha = (0.3, -0.1, 0.25), 0.05, (1.2, 1.5, 1.9)
+    w_m = omni_matrix(L, r, alpha=alpha)
+    w_mm = omni_matrix(tuple(1000 * x for x in L), 1000 * r, alpha=alpha)
+    kappa_m, lc_m = unit_free_condition_number(w_m)
+    kappa_mm, lc_mm = unit_free_condition_number(w_mm)
+    assert math.isclose(kappa_m, kappa_mm, rel_tol=1e-9)
+    assert math.isclose(lc_mm, 1000 * lc_m, rel_tol=1e-9)
+    raw_m, raw_mm = np.linalg.cond(w_m), np.linalg.cond(w_mm)
+    assert not math.isclose(raw_m, raw_mm, rel_tol=1e-3)  # the raw one is not unit-free
+    singular = omni_matrix((0.3, -0.1, -0.2), r)  # L1 + L2 + L3 = 0 at alpha = 90°
+    assert math.isinf(unit_free_condition_number(singular)[0])

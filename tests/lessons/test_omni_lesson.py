@@ -297,3 +297,18 @@ def test_sliding_only_mecanum_cannot_drive_forward() -> None:
     assert out["u_move"] == 0.0
     assert math.isclose(out["v_move"], 0.12) and math.isclose(out["w_move"], 0.4)
     assert "forward" in out["lost"] and out["rank_S"] == 2.0
+
+
+def test_the_condition_readout_is_the_unit_free_kappa() -> None:
+    """The status warning and the readout use κ (ψ̇ measured at L_c), not cond([R]), whose value
+    would change with the length unit."""
+    import numpy as np
+
+    from wmr_lab.physics.omni import omni_matrix, unit_free_condition_number
+
+    p = params(L1=0.3, L2=-0.1, L3=-0.15)
+    out = LESSON.readouts(LESSON.initial(p), p)
+    wm = omni_matrix((0.3, -0.1, -0.15), p.r, alpha=p.alpha)
+    kappa, _ = unit_free_condition_number(wm)
+    assert math.isclose(out["cond"], kappa, rel_tol=1e-9)
+    assert not math.isclose(out["cond"], float(np.linalg.cond(wm)), rel_tol=1e-3)

@@ -361,6 +361,31 @@ class BodyVelocitySolution:
     consistent: bool
 
 
+def unit_free_condition_number(w: ArrayLike) -> tuple[float, float]:
+    """(κ, L_c): the condition number of the wheel matrix W (N × 3) with its ψ̇ column measured
+    in m/s at a characteristic length, κ = cond(W diag(1, 1, 1/L_c)), and that length.
+
+    W maps (ẋ, ẏ, ψ̇) to wheel rates; its first two columns are 1/m, its ψ̇ column is
+    dimensionless, so cond(W) itself changes with the length unit (a robot measured in mm
+    looks better or worse conditioned than the same robot in m). With the twist written as
+    (ẋ, ẏ, L_c ψ̇), all in m/s, κ is unit-free. L_c is the ratio of the RMS of the ψ̇ column to
+    the RMS of the rows' translational part (for the three-wheel [R], the RMS of the Lᵢ).
+    κ = inf for a singular W.
+    """
+    wm = finite_array("W", w)
+    if wm.ndim != 2 or wm.shape[1] != 3:
+        raise ValueError(f"W must have shape (N, 3), got shape {wm.shape}")
+    trans = float(np.sqrt(np.mean(np.sum(wm[:, :2] ** 2, axis=1))))
+    rot = float(np.sqrt(np.mean(wm[:, 2] ** 2)))
+    if trans == 0.0 or rot == 0.0:
+        return math.inf, 0.0
+    length = rot / trans
+    s = np.linalg.svd(wm * np.array([1.0, 1.0, 1.0 / length]), compute_uv=False)
+    if s[-1] <= SINGULAR_RTOL * s[0]:
+        return math.inf, length
+    return float(s[0] / s[-1]), length
+
+
 def solve_body_velocity(w: ArrayLike, theta_dot: ArrayLike) -> BodyVelocitySolution:
     """Body velocity from wheel rates for an N x 3 wheel matrix (N >= 3), least squares.
 
