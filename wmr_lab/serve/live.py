@@ -823,7 +823,8 @@ class Lab:
             self._thread.join(timeout=1.0)
         for server in [*self.servers.values(), *self.class_servers.values()]:
             try:
-                server.stop()
+                with contextlib.redirect_stdout(io.StringIO()):  # viser prints "Server stopped"
+                    server.stop()
             except Exception:
                 log.debug("viser stop failed", exc_info=True)
         self.servers.clear()
