@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import queue
+import socket
 import subprocess
 import sys
 import threading
@@ -95,3 +96,15 @@ class Refs(HTMLParser):
         for name, value in attrs:
             if name in self.attrs and value:
                 self.refs.append(value)
+
+
+@contextmanager
+def occupied(port: int, host: str = "127.0.0.1") -> Iterator[None]:
+    """Something else listens on ``host:port`` (IPv4 or IPv6) while the block runs."""
+    s = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
+    s.bind((host, port))
+    s.listen(1)
+    try:
+        yield
+    finally:
+        s.close()

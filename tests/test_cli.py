@@ -11,18 +11,15 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
 import urllib.request
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
 
-from tests.support import serving
+from tests.support import occupied, serving
 from wmr_lab import cli
 from wmr_lab.lab import registry
 
@@ -143,17 +140,6 @@ def test_serve_answers_and_stops_cleanly(ports, host: str, sig: int, warns: bool
         assert "WARNING" not in err, f"default host {host} must not warn: {err}"
     assert ports.bindable(port, host), f"port {port} still busy after the server stopped"
     print(f"serve on {host} stopped {stop_seconds:.2f} s after signal {sig}")
-
-
-@contextmanager
-def occupied(port: int, host: str = "127.0.0.1") -> Iterator[None]:
-    s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-    s.bind((host, port))
-    s.listen(1)
-    try:
-        yield
-    finally:
-        s.close()
 
 
 def assert_one_line_port_error(proc: subprocess.CompletedProcess, port: int, option: str) -> None:

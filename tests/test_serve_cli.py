@@ -17,14 +17,12 @@ import threading
 import time
 import urllib.error
 import urllib.request
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from tests.support import serving
+from tests.support import occupied, serving
 
 REPO = Path(__file__).resolve().parent.parent
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -104,24 +102,13 @@ def test_ipv6_loopback_serves() -> None:
         assert server.proc.wait(timeout=10) == 0
 
 
-@contextmanager
-def occupied(host: str, port: int) -> Iterator[None]:
-    s = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
-    s.bind((host, port))
-    s.listen(1)
-    try:
-        yield
-    finally:
-        s.close()
-
-
 @pytest.mark.parametrize(
     ("host", "held_on"),
     [("127.0.0.1", "127.0.0.1"), ("127.0.0.2", "127.0.0.2"), ("::1", "::1")],
 )
 def test_busy_port_is_one_line_before_anything_is_printed(host: str, held_on: str) -> None:
     port = free_port(held_on)
-    with occupied(held_on, port):
+    with occupied(port, held_on):
         proc = subprocess.run(
             [sys.executable, "serve.py", "--host", host, "--port", str(port)],
             cwd=REPO,
