@@ -22,7 +22,11 @@ A lesson is one module; the registry assembles its :class:`Lesson` from these at
 * ``CHECKS``: claims about the physics, each ``evaluate(trajectory, rerun)`` run headless by the
   test suite and ``wmr-lab check``; ``rerun(params, seconds)`` runs the lesson again, so a
   check that compares two runs needs no runner of its own;
-* ``EXERCISES``: "try this" tasks judged against the student's own run;
+* ``EXERCISES``: "try this" tasks (:class:`Exercise`), each ``judge(trajectory) -> Verdict``
+  judging the student's own run (its parameters and what happened); :func:`yes` / :func:`not_yet`
+  build the verdicts;
+* ``equation(state, params) -> str`` (optional): the lesson's key relation with the current
+  numbers put in (one or two lines of plain Markdown/Unicode), shown under the main plot;
 * ``ACTIONS`` (one-click buttons; :meth:`Action.preset` for parameter presets) and ``TASKS``
   (long work, such as a reproduction, that the lab runs off the callback thread);
 * optional ``DT``, ``ORDER``, ``CAMERA``, ``MAIN_PLOT`` (the title of the chart that carries
@@ -65,6 +69,8 @@ __all__ = [  # what a lesson file takes with ``from wmr_lab.lab.lesson import *`
     "number",
     "toggle",
     "turns_readout",
+    "not_yet",
+    "yes",
 ]
 
 ParamValue = float | str | bool
@@ -458,6 +464,16 @@ class Verdict:
     message: str
 
 
+def yes(because: str) -> Verdict:
+    """A passing verdict: "Yes, because …"."""
+    return Verdict(True, f"Yes, because {because}")
+
+
+def not_yet(what: str, hint: str = "") -> Verdict:
+    """A failing verdict: "Not yet: …", with a hint of what to try."""
+    return Verdict(False, f"Not yet: {what}" + (f" Hint: {hint}" if hint else ""))
+
+
 @dataclass(frozen=True)
 class Exercise:
     """A "try this" task judged against the student's own run (parameters and trajectory)."""
@@ -524,6 +540,7 @@ class Lesson:
     tasks: tuple[Task, ...] = ()
     main_plot: str | None = None
     follow: str | None = None
+    equation: Callable[[np.ndarray, Params], str] | None = None
     layout: StateLayout | None = None
     models: ModelCache | None = field(default=None, compare=False, repr=False)
 
@@ -602,6 +619,7 @@ def lesson_from_module(module: ModuleType, lesson_id: str) -> Lesson:
         "dt": "DT", "checks": "CHECKS", "actions": "ACTIONS", "exercises": "EXERCISES",
         "tasks": "TASKS", "order": "ORDER", "camera": "CAMERA", "main_plot": "MAIN_PLOT",
         "follow": "FOLLOW", "build": "build", "draw": "draw", "prepare": "prepare",
+        "equation": "equation",
     }  # fmt: skip
     extra = {field_: a[attr] for field_, attr in optional.items() if attr in a}
     for name in ("checks", "actions", "exercises", "tasks"):
