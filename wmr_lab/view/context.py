@@ -75,20 +75,27 @@ class ViewContext:
         self,
         title: str,
         x_label: str,
-        series: Sequence[tuple[str, tuple[int, int, int]]],
+        series: Sequence[tuple[Any, ...]],
         *,
         y_label: str = "",
         height: int = 180,
         y_range: tuple[float, float] | None = None,
         x_range: tuple[float, float] | None = None,
+        **uplot: Any,
     ) -> Any:
-        """A uPlot line chart (x axis not time-of-day); update with ``handle.data = (x, y1, ...)``."""
+        """A uPlot line chart (x axis not time-of-day); update with ``handle.data = (x, y1, ...)``.
+
+        ``series`` entries are ``(label, (r, g, b))`` or ``(label, (r, g, b), options)`` where
+        ``options`` are more uPlot series options (``fill``, ``points``, ``dash``, ``width``…);
+        further keywords (``bands``, ``legend``…) go to viser's ``add_uplot``.
+        """
         import numpy as np
         import viser.uplot as up
 
         ser = [up.Series(label=x_label)]
-        for label, rgb in series:
-            ser.append(up.Series(label=label, stroke=f"rgb({rgb[0]},{rgb[1]},{rgb[2]})", width=2))
+        for label, rgb, *more in series:
+            options: dict[str, Any] = {"width": 2, **(more[0] if more else {})}
+            ser.append(up.Series(label=label, stroke=f"rgb({rgb[0]},{rgb[1]},{rgb[2]})", **options))
         scales: dict[str, Any] = {"x": up.Scale(time=False, auto=x_range is None)}
         if x_range is not None:
             scales["x"] = up.Scale(time=False, auto=False, range=x_range)
@@ -97,7 +104,7 @@ class ViewContext:
         data = tuple(np.zeros(2) for _ in range(len(series) + 1))
         axes = (up.Axis(label=x_label), up.Axis(label=y_label))
         handle = self.gui.add_uplot(
-            data, tuple(ser), title=title, scales=scales, axes=axes, height=height
+            data, tuple(ser), title=title, scales=scales, axes=axes, height=height, **uplot
         )
         plot = Plot(handle, self)
         self.plots.append(plot)
