@@ -160,3 +160,22 @@ def test_lab_redirects_to_default_viewer(lab_client: tuple[TestClient, Lab]) -> 
 
 def test_lab_without_viewers_is_503(client: TestClient) -> None:
     assert client.get("/lab", follow_redirects=False).status_code == 503
+
+
+def test_exercises_are_listed_and_checked_on_the_class_session(client: TestClient) -> None:
+    for lesson in LESSONS:
+        listed = client.get(f"/api/lessons/{lesson.id}/exercises").json()
+        assert listed == [{"id": e.id, "prompt": e.prompt} for e in lesson.exercises]
+        assert len(listed) >= 3
+        spec = next(d for d in client.get("/api/lessons").json() if d["id"] == lesson.id)
+        assert spec["exercises"] == listed and "try_this" not in spec
+        for e in listed:
+            r = client.post(f"/api/lessons/{lesson.id}/exercises/{e['id']}/check")
+            assert r.status_code == 200, r.text
+            body = r.json()
+            assert isinstance(body["passed"], bool)
+            assert body["message"].startswith("Yes, because" if body["passed"] else "Not yet:")
+    first = LESSONS[0].exercises[0].id
+    r = client.post(f"/api/lessons/{LESSONS[0].id}/exercises/{first[:-1]}X/check")
+    assert r.status_code == 404 and first in r.json()["detail"]  # names the known ones
+    assert client.post("/api/lessons/nope/exercises/x/check").status_code == 404

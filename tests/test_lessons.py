@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Iterator
 from typing import Any
 
@@ -184,6 +185,29 @@ def test_lesson_declaration(lesson_id: str) -> None:
     )
     actions = [a.name for a in lesson.actions]
     assert len(set(actions)) == len(actions), f"duplicate action names {actions}"
+
+
+@pytest.mark.parametrize("lesson_id", IDS)
+def test_student_view_declarations(lesson_id: str) -> None:
+    """Every lesson has a main plot, an equation with numbers, a followed node and at least
+    three exercises whose judges answer an empty run with "Not yet" (never an exception)."""
+    from wmr_lab.lab.runner import LessonRun
+
+    lesson = lesson_of(lesson_id)
+    assert lesson.main_plot, f"{lesson_id}: no MAIN_PLOT"
+    assert lesson.follow, f"{lesson_id}: no FOLLOW node"
+    assert lesson.equation is not None, f"{lesson_id}: no equation()"
+    params = lesson.defaults()
+    text = lesson.equation(np.asarray(lesson.initial(params), dtype=float), params)
+    assert isinstance(text, str) and "=" in text and any(ch.isdigit() for ch in text)
+    ids = [e.id for e in lesson.exercises]
+    assert len(ids) >= 3 and len(set(ids)) == len(ids), f"{lesson_id}: exercises {ids}"
+    run = LessonRun(lesson_id)
+    for e in lesson.exercises:
+        assert re.fullmatch(r"[a-z0-9]+(-[a-z0-9]+)*", e.id), f"exercise id {e.id!r}"
+        assert e.prompt.strip()
+        verdict = run.check_exercise(e.id)  # nothing run yet
+        assert not verdict.passed and verdict.message.startswith("Not yet: "), (e.id, verdict)
 
 
 @pytest.mark.parametrize("lesson_id", IDS)

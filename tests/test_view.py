@@ -283,3 +283,48 @@ def test_icr_marks_show_and_hide_marker_label_and_circle(fake_scene):
     bare = v.add_icr(rec, "/c1", "C₁", 0.2, 1.3, circle=False)  # no circle: marker and label
     bare.show(np.array([2.0, 1.0]))
     assert bare.circle is None and bare.label.position == (2.0, 1.0, 1.3)
+
+
+def test_a_parameter_change_greys_the_trail_so_far_and_keeps_the_new_part_coloured():
+    from wmr_lab.lab import registry
+
+    params = registry.get("icr").defaults()
+    trail = v.Trail([Node() for _ in range(8)], 16, color=v.TRAIL)
+    h = History(400, 2, ())
+    path = np.column_stack([np.linspace(0, 4, 400), np.zeros(400)])
+    h.note_params(0.0, params)
+    record(h, path, 40)
+    trail.update(h, h.states)
+    assert all(getattr(n, "colors", v.TRAIL) == v.TRAIL for n in trail.chunks)
+    h.note_params(40.0, params.replace(steer=0.3))  # the student moves a slider mid-run
+    record(h, path, 30)
+    trail.update(h, h.states)
+    grey = [n for n in trail.chunks if getattr(n, "colors", None) == v.OLD_TRAIL]
+    old = {tuple(np.float32(p)) for p in path[:40]}
+    grey_pts = {tuple(p) for n in grey for p in np.asarray(n.points)[:, :, :2].reshape(-1, 2)}
+    assert grey and grey_pts <= old | {tuple(np.float32(path[39]))}
+    # the new part (samples 39..69) is drawn, whole, in the trail's colour
+    coloured = [n for n in trail.chunks if n not in grey]
+    new_segs = {tuple(a) for n in coloured for a, b in np.asarray(n.points)[:, :, :2]}
+    assert {tuple(np.float32(p)) for p in path[39:69]} <= new_segs
+    # a restart (new recording) brings the colour back on every chunk
+    h2 = History(400, 2, ())
+    record(h2, path, 5)
+    trail.update(h2, h2.states)
+    assert all(getattr(n, "colors", v.TRAIL) == v.TRAIL for n in trail.chunks)
+
+
+def test_world_position_composes_the_parents_poses():
+    class FakeScene:
+        def add_frame(self, name, **kw):
+            return type("H", (), {"position": (0.0, 0.0, 0.0), "wxyz": (1.0, 0.0, 0.0, 0.0)})()
+
+    scene = v.QuietScene(FakeScene())
+    parent = scene.add_frame("/robot")
+    child = scene.add_frame("/robot/mast")
+    parent.position, parent.wxyz = (2.0, -1.0, 0.0), v.quat_yaw(math.pi / 2)
+    child.position = (0.5, 0.0, 0.3)
+    # the mast sits 0.5 m ahead of a robot that faces +y: at (2, -0.5, 0.3)
+    assert np.allclose(scene.world_position("/robot/mast"), (2.0, -0.5, 0.3))
+    assert np.allclose(scene.world_position("/robot"), (2.0, -1.0, 0.0))
+    assert scene.world_position("/nothing") is None

@@ -21,7 +21,7 @@ from wmr_lab.lab.classroom import Classroom, ClassSession
 from wmr_lab.lab.lesson import ParamError
 from wmr_lab.lab.runner import SimulationError
 from wmr_lab.physics._validate import finite_or_none
-from wmr_lab.physics.errors import BusyError
+from wmr_lab.physics.errors import BusyError, UnknownNameError
 
 WAIT_POLL = 0.05  # s: how often a pending /next/wait looks for Next or a shutdown
 
@@ -228,6 +228,24 @@ def make_router(
         except ParamError as exc:
             raise HTTPException(422, str(exc)) from None
         return state_of(cs)
+
+    @router.get("/lessons/{lesson_id}/exercises")
+    def list_exercises(lesson_id: str) -> list[dict[str, str]]:
+        """The lesson's "try this" exercises: ``[{"id", "prompt"}]``."""
+        return cs_of(lesson_id).run.exercises()
+
+    @router.post("/lessons/{lesson_id}/exercises/{exercise_id}/check")
+    def check_exercise(lesson_id: str, exercise_id: str) -> dict[str, Any]:
+        """Judge the class session's run (its parameters and trajectory) against one exercise:
+        ``{"passed": bool, "message": "Yes, because …" | "Not yet: … Hint: …"}``."""
+        cs = cs_of(lesson_id)
+        try:
+            verdict = cs.run.check_exercise(exercise_id)
+        except UnknownNameError as exc:
+            raise HTTPException(404, str(exc)) from None
+        except Exception as exc:  # a judge that breaks is the lab's fault: say so, go on
+            raise HTTPException(500, f"checking {exercise_id!r} failed: {exc}") from None
+        return {"id": exercise_id, "passed": bool(verdict.passed), "message": verdict.message}
 
     @router.get("/lessons/{lesson_id}/trajectory")
     def trajectory(lesson_id: str, format: str = Query("json", pattern="^(json|csv)$")) -> Response:

@@ -34,7 +34,8 @@ from wmr_lab.lab.lesson import Lesson, Param, Task
 from wmr_lab.lab.runner import LIVE_RECORD_DT, LessonRun
 from wmr_lab.physics.errors import LabError, ParamError, SimulationError
 from wmr_lab.serve import door
-from wmr_lab.serve.text import caption_markdown
+from wmr_lab.serve.camera import FollowCamera
+from wmr_lab.serve.text import caption_markdown, plain_text
 from wmr_lab.view.context import ViewContext
 
 log = logging.getLogger("wmr_lab.serve.live")
@@ -181,20 +182,24 @@ class Session:
         # the panel's header already shows the title (the server's label): no second copy
         with gui.add_folder("Other lessons", expand_by_default=False):
             gui.add_markdown(self.lab.picker_markdown(lesson.id))
+        self.caption_md = gui.add_markdown("", visible=False)
+        self.status = gui.add_markdown("")
+        row = gui.add_button_group("Run", ("Pause", "Play", "Restart", "Defaults"))
+        row.on_click(self._on_run_button)
+        # the chart that carries the lesson, and its equation, at the top: always on screen
+        main_box = _main_plot_panel(gui, lesson)
         tabs = gui.add_tab_group()
         controls = tabs.add_tab("Controls", icon=None)
         text_tab = tabs.add_tab("Lesson")
-        try_tab = tabs.add_tab("Try this")
         with text_tab:
             gui.add_markdown(lesson.text)
-        with try_tab:
-            lines = [f"- **{c.name}**: {c.claim}" for c in lesson.checks if c.claim]
-            gui.add_markdown("\n".join(lines) or "No prompts for this lesson.")
         with controls:
-            self.caption_md = gui.add_markdown("", visible=False)
-            self.status = gui.add_markdown("")
-            row = gui.add_button_group("Run", ("Pause", "Play", "Restart", "Defaults"))
-            row.on_click(self._on_run_button)
+            self._build_exercises(gui)
+            self.free_camera = gui.add_checkbox(
+                "Free camera",
+                initial_value=False,
+                hint="Off: the camera follows the robot. On: orbit and pan as you like.",
+            )
             self.speed = gui.add_slider(
                 "Playback speed (×)",
                 min=0.1,
@@ -218,7 +223,7 @@ class Session:
                         b.on_click(lambda _e, task=task, md=md: self._on_task(task, md))
             with gui.add_folder("Readouts"):
                 self.readout_md = gui.add_markdown("")
-            with gui.add_folder("Class"):
+            with gui.add_folder("Class", expand_by_default=False):
                 self.follow_box = gui.add_checkbox(
                     "Follow the class",
                     initial_value=False,
@@ -232,12 +237,66 @@ class Session:
                         "Presenter", ("Present", "Stop presenting", "Next ▶")
                     )
                     present.on_click(self._on_presenter)
-            self.view = ViewContext(scene=v.QuietScene(client.scene), gui=gui, client=client)
+            self.view = ViewContext(
+                scene=v.QuietScene(client.scene),
+                gui=gui,
+                client=client,
+                main_plot=lesson.main_plot,
+                main_box=main_box,
+            )
             v.add_ground(client.scene)
             self.handles = (
                 lesson.build(self.view, self.run.params) if lesson.build is not None else None
             )
+        self.equation_md = _add_equation(gui, main_box)
+        self.camera = FollowCamera(client.camera)
+        self._camera_started = False
         self._update_status()
+
+    def _build_exercises(self, gui: Any) -> None:
+        """The current exercise next to the controls: its prompt, ◀ / Check / ▶ and the verdict."""
+        self._exercise = 0
+        exercises = self.lesson.exercises
+        self.exercise_md = gui.add_markdown(self._exercise_text(), visible=bool(exercises))
+        self.exercise_row = gui.add_button_group(
+            "Try this", ("◀", "Check", "▶"), visible=bool(exercises)
+        )
+        self.exercise_row.on_click(self._on_exercise_button)
+        self.verdict_md = gui.add_markdown("", visible=False)
+
+    def _exercise_text(self) -> str:
+        exercises = self.lesson.exercises
+        if not exercises:
+            return ""
+        e = exercises[self._exercise]
+        return f"**Try this ({self._exercise + 1}/{len(exercises)}):** {plain_text(e.prompt)}"
+
+    def _on_exercise_button(self, event: Any) -> None:
+        which = event.target.value
+        n = len(self.lesson.exercises)
+        if not n:
+            return
+        if which == "Check":
+            self.check_current_exercise()
+            return
+        self._exercise = (self._exercise + (1 if which == "▶" else -1)) % n
+        self.exercise_md.content = self._exercise_text()
+        self.verdict_md.visible = False
+
+    def check_current_exercise(self) -> Any:
+        """Judge this tab's run against the exercise shown, and show the verdict."""
+        exercise = self.lesson.exercises[self._exercise]
+        try:
+            verdict = self.run.check_exercise(exercise.id)
+        except Exception as exc:  # a judge that fails says so; the tab goes on
+            log.error("exercise %s failed in lesson %s: %r", exercise.id, self.lesson.id, exc)
+            self.verdict_md.content = f"**Could not check:** {type(exc).__name__}: {exc}"
+            self.verdict_md.visible = True
+            return None
+        mark = "✅" if verdict.passed else "⏳"
+        self.verdict_md.content = f"{mark} {plain_text(verdict.message)}"
+        self.verdict_md.visible = True
+        return verdict
 
     def _add_input(self, gui: Any, p: Param) -> Any:
         label = f"{p.label} ({p.shown_unit})" if p.shown_unit else p.label
@@ -444,6 +503,7 @@ class Session:
         show_caption = bool(self.following and self.cs.caption)
         if self.caption_md.visible != show_caption:
             self.caption_md.visible = show_caption
+        self._follow(now)
         if self._slow_due:
             self._slow_due = False
             self.draw(now, slow=True)
@@ -455,6 +515,19 @@ class Session:
         ):
             return
         self.draw(now)
+
+    def _follow(self, now: float) -> None:
+        """Keep the lesson's followed node centred, unless the student chose the free camera."""
+        if self.free_camera.value or self.lesson.follow is None:
+            return
+        target = self.view.scene.world_position(self.lesson.follow)
+        if target is None:
+            return
+        if not self._camera_started:
+            self._camera_started = True
+            self.camera.jump(target)
+            return
+        self.camera.update(target, now)
 
     def draw(self, now: float, slow: bool | None = None) -> None:
         """Send this tab one frame: the lesson's draw, and on slow frames readouts and charts.
@@ -491,6 +564,7 @@ class Session:
                 if readouts is not None:
                     self._last_readout_time = now
                     self._show_readouts(readouts)
+                    show_equation(self.lesson, self.equation_md, state, params)
                     self._update_status()
             self.client.flush()
             self._drawn_version = version
@@ -501,6 +575,46 @@ class Session:
         if text != self._last_readout_text:
             self._last_readout_text = text
             self.readout_md.content = text
+
+
+MAIN_PANEL_HEIGHT = 330  # px: the main plot's panel, above the controls
+
+
+def _main_plot_panel(gui: Any, lesson: Lesson) -> Any:
+    """Dock the panel as a sidebar on the right (the canvas is then exactly the visible part)
+    and, above it, a panel of its own for the lesson's main plot: the controls scroll under it
+    and the plot stays on screen. Returns the container for the plot (None without one)."""
+    gui.main_panel.dock_right()
+    if not lesson.main_plot:
+        return None
+    panel = gui.add_panel()
+    box = panel.add_tab("Main plot")
+    panel.dock_above(gui.main_panel)
+    panel.set_height(MAIN_PANEL_HEIGHT)
+    return box
+
+
+def _add_equation(gui: Any, main_box: Any) -> Any:
+    """The markdown that shows the lesson's equation with live numbers (under the main plot)."""
+    if main_box is None:
+        return gui.add_markdown("", visible=False, order=-1.0)
+    with main_box:
+        return gui.add_markdown("", visible=False)
+
+
+def show_equation(lesson: Lesson, md: Any, state: Any, params: Any) -> None:
+    """Put the lesson's equation with the current numbers into ``md`` (if it has one)."""
+    if lesson.equation is None:
+        return
+    try:
+        text = plain_text(lesson.equation(state, params))
+    except Exception as exc:  # an equation that cannot be written is left out, with the cause
+        log.error("equation failed in lesson %s: %r", lesson.id, exc)
+        text = ""
+    if md.content != text:
+        md.content = text
+    if md.visible != bool(text):
+        md.visible = bool(text)
 
 
 class ClassView:
@@ -528,12 +642,21 @@ class ClassView:
             "Explore on my own", hint="Leave the class and continue from here in your own session"
         )
         leave.on_click(lambda event: lab.leave_class_view(lesson.id, event.client_id))
+        main_box = _main_plot_panel(gui, lesson)
         with gui.add_folder("Readouts"):
             self.readout_md = gui.add_markdown("")
-        self.view = ViewContext(scene=v.QuietScene(server.scene), gui=gui, client=None)
+        self.view = ViewContext(
+            scene=v.QuietScene(server.scene),
+            gui=gui,
+            client=None,
+            main_plot=lesson.main_plot,
+            main_box=main_box,
+        )
         v.add_ground(server.scene)
         run = self.cs.run
         self.handles = lesson.build(self.view, run.params) if lesson.build is not None else None
+        self.equation_md = _add_equation(gui, main_box)
+        self.cameras: dict[int, FollowCamera] = {}  # each follower's camera follows the robot
         self._drawn = (-1, -1)
         self._last_slow = 0.0
         self._last_frame = 0.0
@@ -565,9 +688,26 @@ class ClassView:
                 mode = "running" if run.playing else "paused"
                 self.status.content = f"following the class · {mode} · t = {run.t:.2f} s"
                 self.readout_md.content = readout_table(self.lesson, readouts)
+                show_equation(self.lesson, self.equation_md, state, params)
+        self._follow(now)
         self.server.flush()
         self._drawn = key
         self.frames += 1
+
+    def _follow(self, now: float) -> None:
+        target = self.view.scene.world_position(self.lesson.follow) if self.lesson.follow else None
+        if target is None:
+            return
+        clients = self.server.get_clients()
+        for gone in set(self.cameras) - set(clients):
+            del self.cameras[gone]
+        for cid, client in clients.items():
+            cam = self.cameras.get(cid)
+            if cam is None:
+                cam = self.cameras[cid] = FollowCamera(client.camera)
+                cam.jump(target)
+            else:
+                cam.update(target, now)
 
 
 def _transport_glitch(exc: BaseException) -> bool:

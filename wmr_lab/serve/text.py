@@ -13,7 +13,7 @@ from __future__ import annotations
 import string
 import unicodedata
 
-__all__ = ["caption_markdown", "plain_markdown"]
+__all__ = ["caption_markdown", "plain_markdown", "plain_text"]
 
 _ENTITIES = {"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;"}
 _PUNCTUATION = frozenset(string.punctuation) - set(_ENTITIES)
@@ -40,3 +40,8 @@ def caption_markdown(caption: str) -> str:
     """The class caption as following tabs show it ("" when there is none)."""
     shown = plain_markdown(caption)
     return f"> **Class:** {shown}" if shown else ""
+
+
+def plain_text(text: str) -> str:
+    """Like :func:`plain_markdown`, keeping the text's line breaks (an equation on two lines)."""
+    return "  \n".join(plain_markdown(line) for line in text.splitlines() if line.strip())

@@ -108,7 +108,7 @@ def lesson_spec(lesson: Lesson, viewer_url: str | None) -> dict[str, Any]:
             {"name": r.name, "label": r.label, "unit": r.unit} for r in lesson.readout_specs
         ],
         "actions": [{"name": a.name, "label": a.label} for a in lesson.actions],
-        "try_this": [c.claim for c in lesson.checks if c.claim],
+        "exercises": [{"id": e.id, "prompt": e.prompt} for e in lesson.exercises],
     }
 
 

@@ -62,6 +62,10 @@ class ViewContext:
     handles: dict[str, Any] = field(default_factory=dict)
     slow_frame: bool = True
     plots: list[Plot] = field(default_factory=list)
+    main_plot: str | None = None  # the lesson's MAIN_PLOT title
+    main_box: Any = None  # the GUI container at the top of the panel that holds it
+
+    MAIN_HEIGHT = 220  # px: the main plot is at least this tall
 
     @property
     def plots_waiting(self) -> bool:
@@ -103,9 +107,21 @@ class ViewContext:
             scales["y"] = up.Scale(auto=False, range=y_range)
         data = tuple(np.zeros(2) for _ in range(len(series) + 1))
         axes = (up.Axis(label=x_label), up.Axis(label=y_label))
-        handle = self.gui.add_uplot(
-            data, tuple(ser), title=title, scales=scales, axes=axes, height=height, **uplot
-        )
+        if self.main_box is not None and title == self.main_plot:
+            with self.main_box:
+                handle = self.gui.add_uplot(
+                    data,
+                    tuple(ser),
+                    title=title,
+                    scales=scales,
+                    axes=axes,
+                    height=max(height, self.MAIN_HEIGHT),
+                    **uplot,
+                )
+        else:
+            handle = self.gui.add_uplot(
+                data, tuple(ser), title=title, scales=scales, axes=axes, height=height, **uplot
+            )
         plot = Plot(handle, self)
         self.plots.append(plot)
         return plot

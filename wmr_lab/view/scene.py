@@ -29,6 +29,7 @@ AXLE_LINE = (120, 120, 130)
 VELOCITY = (20, 160, 70)
 SLIP = (220, 40, 200)
 GHOST = (150, 150, 150)
+OLD_TRAIL = (190, 190, 190)  # a trail from before the last parameter change
 
 
 def _same_key(value: Any) -> Any:
@@ -122,6 +123,7 @@ class QuietScene:
 
     def __init__(self, scene: Any) -> None:
         self._scene = scene
+        self.nodes: dict[str, Quiet] = {}  # every node added through this scene, by name
         if not _POSE_FAST:
             _POSE_FAST.update(_pose_messages())
 
@@ -131,14 +133,39 @@ class QuietScene:
             return attr
 
         def add(*args: Any, **kwargs: Any) -> Quiet:
-            return Quiet(attr(*args, **kwargs))
+            handle = Quiet(attr(*args, **kwargs))
+            node = kwargs.get("name", args[0] if args else None)
+            if isinstance(node, str):
+                self.nodes[node] = handle
+            return handle
 
         return add
+
+    def world_position(self, name: str) -> np.ndarray | None:
+        """Where node ``name`` is in the world (its parents' poses applied), or None if absent."""
+        if name not in self.nodes:
+            return None
+        parts = name.strip("/").split("/")
+        chain = ["/" + "/".join(parts[: i + 1]) for i in range(len(parts))]
+        p = np.zeros(3)
+        for node in reversed(chain):  # innermost first: p ← R(q) p + t, up to the root
+            h = self.nodes.get(node)
+            if h is None:
+                continue
+            p = quat_rotate(tuple(h.wxyz), p) + np.asarray(h.position, dtype=float)
+        return p
 
 
 def quat_yaw(yaw: float) -> tuple[float, float, float, float]:
     """Unit quaternion (w, x, y, z) of a rotation by ``yaw`` about +Z."""
     return (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+
+
+def quat_rotate(q: Sequence[float], v: np.ndarray) -> np.ndarray:
+    """``v`` rotated by the unit quaternion ``q = (w, x, y, z)``."""
+    w, x, y, z = (float(c) for c in q)
+    u = np.array([x, y, z])
+    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
 
 
 def quat_mul(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
@@ -299,7 +326,9 @@ class Trail:
 
     The trail follows a recording (``runner.History``) by its sample count, so a new recording
     (reset), a recording restarted further on, or a jump longer than the live chunk redraws it
-    from the points it is given. ``wrap`` folds points onto the square [-wrap, wrap)²
+    from the points it is given. When the run's parameters change mid-run (the recording's
+    parameter timeline grows), the trail so far turns grey (``OLD_TRAIL``) and the new part
+    is drawn in the trail's colour, so the effect of the change stands out. ``wrap`` folds points onto the square [-wrap, wrap)²
     (a floor tile), and a segment longer than ``max_jump`` is not drawn (where a point wrapped).
     """
 
@@ -310,6 +339,7 @@ class Trail:
         z: float = 0.01,
         wrap: float | None = None,
         max_jump: float | None = None,
+        color: RGB | None = None,
     ) -> None:
         if chunk < 1 or len(chunks) < 2:
             raise ValueError("a trail needs at least 2 chunks of at least 1 segment")
@@ -323,6 +353,9 @@ class Trail:
         self._end = 0  # one past the last sample drawn
         self._live = 0  # index of the live chunk
         self._dirty: set[int] = set()  # chunks that hold points
+        self.color = color  # None: never grey (the colour is not known)
+        self._grey: set[int] = set()  # chunks drawn grey (from before a parameter change)
+        self._change = 0.0  # time of the last parameter change seen
 
     @property
     def capacity(self) -> int:
@@ -338,8 +371,22 @@ class Trail:
             return
         if history is not self._source or end < self._end or start > self._first:
             self._restart(history, max(start, end - self.capacity))
+            self._change = self._last_change(history)
         if end == self._end:
             return
+        change = self._last_change(history)
+        if change > self._change and self.color is not None:
+            self._change = change  # parameters changed: what is drawn so far turns grey
+            # the new part starts in a fresh chunk, joined on; while a slider is dragged the
+            # live chunk holds only points since the last change, so it stays and stays coloured
+            rotate = self._end - self._first >= 3
+            for i in self._dirty - self._grey:
+                if rotate or i != self._live:
+                    self.chunks[i].colors = OLD_TRAIL
+                    self._grey.add(i)
+            if rotate:
+                self._first = self._end - 1
+                self._live = (self._live + 1) % len(self.chunks)
         k = self.chunk
         while end - self._first > k + 1:  # the live chunk is full: freeze it, open the next
             if self._end < self._first + k + 1:  # not yet sent with all its points
@@ -349,11 +396,19 @@ class Trail:
         self._send(self._live, xy, self._first, end, start)
         self._end = end
 
+    @staticmethod
+    def _last_change(history: Any) -> float:
+        changes = getattr(history, "param_changes", None)
+        return float(changes[-1][0]) if changes and len(changes) > 1 else 0.0
+
     def _restart(self, source: Any, first: int) -> None:
         empty = polyline_segments(np.zeros((1, 2)), self.z).astype(np.float32)
         for i in self._dirty:
             self.chunks[i].points = empty
+        for i in self._grey:
+            self.chunks[i].colors = self.color
         self._dirty.clear()
+        self._grey.clear()
         self._source = source
         self._first = self._end = first
         self._live = 0
@@ -367,6 +422,9 @@ class Trail:
             d = seg[:, 1, :2] - seg[:, 0, :2]
             jump = np.einsum("ij,ij->i", d, d) > self.max_jump**2
             seg[jump, 1] = seg[jump, 0]
+        if i in self._grey:  # a grey chunk reused for new points
+            self.chunks[i].colors = self.color
+            self._grey.discard(i)
         self.chunks[i].points = seg
         self._dirty.add(i)
 
@@ -385,7 +443,7 @@ def add_trail(
     """A trail of recorded positions (``name/0`` … ``name/{chunks-1}``); see :class:`Trail`."""
     scene.add_frame(name, show_axes=False)
     nodes = [add_polyline(scene, f"{name}/{i}", color, thickness, z) for i in range(chunks)]
-    return Trail(nodes, chunk, z, wrap, max_jump)
+    return Trail(nodes, chunk, z, wrap, max_jump, color)
 
 
 def add_segments(
