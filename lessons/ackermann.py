@@ -55,7 +55,10 @@ contact-point velocities about C. Scrub grows with the steering angle and vanish
 - grey lines: all four axle lines, long enough to show where they meet or miss;
 - red sphere **C**, the circle the rear-axle midpoint drives on and its orange trail;
 - grey sphere: where the two front axle lines meet each other (on the rear axle line only at 100 %);
-- the plot: cot φ_o − cot φ_i against the steering angle for the current blend, with d/l.
+- the plot: cot φ_o − cot φ_i against the steering angle for the current blend, with d/l; the
+  red dot is the present steering angle.
+
+Everything but the car's motion follows the sliders at once, also while paused.
 
 Speed v is the rear-axle midpoint's speed; wheel radius 0.2 m. Source: A. Ghosal, *Robotics:
 basics and advanced concepts*, NPTEL 2020, slide 14 (and slide 12 for the bicycle model).
@@ -63,6 +66,7 @@ basics and advanced concepts*, NPTEL 2020, slide 14 (and slide 12 for the bicycl
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, NamedTuple
 
@@ -182,14 +186,20 @@ def _cot(a: float) -> float:
     return math.cos(a) / math.sin(a)
 
 
-def _toe_out(p: Params) -> float:
-    """|φ_i| − |φ_o| of the blended angles, without subtracting two nearly equal angles (that
-    loses all digits at tiny φ). The blend is linear, so it is the blend times the Ackermann
-    value, and tan φ_i,o = l / (R ∓ d/2) with R = l cot φ give
+def _cot_diff(p: Params, steer: float) -> tuple[float, float, float | None]:
+    """(|φ_i|, |φ_o|, cot φ_o − cot φ_i) of the blended angles at the centre-wheel angle
+    ``steer`` (None when straight). The difference is sin(φ_i − φ_o) / (sin φ_o sin φ_i) with
+    φ_i − φ_o not found by subtracting two nearly equal angles (that loses all digits at tiny
+    φ): the blend is linear, so it is the blend times the Ackermann value, and
+    tan φ_i,o = l / (R ∓ d/2) with R = l cot φ give
     tan(φ_i − φ_o) = d l sin²φ / (l² − (d/2)² sin²φ)."""
-    s2 = math.sin(p.steer) ** 2
+    inner, outer = kin.steering_blend(p.wheelbase, p.track, abs(steer), p.ackermann)
+    if abs(steer) < STRAIGHT or inner <= 0.0 or outer <= 0.0:
+        return abs(inner), abs(outer), None
+    s2 = math.sin(steer) ** 2
     full = math.atan2(p.track * p.wheelbase * s2, p.wheelbase**2 - (0.5 * p.track) ** 2 * s2)
-    return p.ackermann / 100.0 * full
+    toe = p.ackermann / 100.0 * full
+    return inner, outer, math.sin(toe) / math.sin(outer) / math.sin(inner)
 
 
 def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
@@ -198,9 +208,7 @@ def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
     # below STRAIGHT (1e-9 rad, 6e-8 °: far under the slider's resolution) the angles of the two
     # front wheels differ by less than float rounding, so the lesson calls it straight driving
     turning = abs(p.steer) >= STRAIGHT
-    inner, outer = (abs(m.left), abs(m.right)) if p.steer >= 0.0 else (abs(m.right), abs(m.left))
-    defined = turning and inner > 0.0 and outer > 0.0  # cot_diff = cot φ_o − cot φ_i:
-    cot_diff = math.sin(_toe_out(p)) / math.sin(outer) / math.sin(inner) if defined else None
+    inner, outer, cot_diff = _cot_diff(p, p.steer)
     d_over_l = p.track / p.wheelbase
     gap = mm.rear_axle_gap if turning else None
     if not turning:
@@ -238,13 +246,16 @@ def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- view
-def _plot_data(p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """cot φ_o − cot φ_i against the centre-wheel angle (degrees) for the current blend."""
+def _plot_data(p: Params) -> tuple[np.ndarray, ...]:
+    """cot φ_o − cot φ_i against the centre-wheel angle (degrees) for the current blend, d/l,
+    and the marker series: NaN but at the current φ (added to the samples if need be)."""
     s = np.linspace(MAX_STEER / PLOT_N, MAX_STEER, PLOT_N)
-    blend = [kin.steering_blend(p.wheelbase, p.track, float(a), p.ackermann) for a in s]
-    y = np.array([_cot(right) - _cot(left) for left, right in blend])  # left turn: left inner
-    x = np.degrees(np.concatenate([-s[::-1], s]))
-    return x, np.concatenate([y[::-1], y]), np.full_like(x, p.track / p.wheelbase)
+    phis = np.concatenate([-s[::-1], s])
+    if abs(p.steer) >= STRAIGHT and not np.any(np.abs(phis - p.steer) < 1e-9):
+        phis = np.sort(np.append(phis, p.steer))
+    y = np.array([_cot_diff(p, float(a))[2] for a in phis], dtype=float)
+    here = np.where(np.abs(phis - p.steer) < 1e-9, y, np.nan)
+    return np.degrees(phis), y, np.full_like(phis, p.track / p.wheelbase), here
 
 
 def build(view: Any, p: Params) -> dict[str, Any]:
@@ -260,7 +271,8 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["vel"] = v.add_arrows(sc, f"{a}/velocities", 4, radius=0.025)
     h["slip"] = v.add_arrows(sc, f"{a}/slip", 4, color=v.SLIP, radius=0.025)
     h["trail"] = v.add_trail(sc, "/ackermann/trail")
-    curves = (("cot φ_o − cot φ_i", v.SLIP), ("d / l", v.BODY))
+    dot = {"width": 0, "points": {"show": True, "size": 11, "space": 0, "fill": f"rgb{v.ICR}"}}
+    curves = (("cot φ_o − cot φ_i", v.SLIP), ("d / l", v.BODY), ("now", v.ICR, dot))
     h["plot"] = view.add_plot(MAIN_PLOT, "φ (°)", curves, height=170)
     h["plot_key"] = None
     return h
@@ -272,7 +284,7 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     s = STATE.view(state)
     wheels = zip(WHEELS, m.xy[:, 0], m.xy[:, 1], m.steer, s.rolls, strict=True)
     v.draw_vehicle(h, (s.x, s.y, s.psi), wheels, m, lambda: _draw_construction(h, p, m), history)
-    key = (p.wheelbase, p.track, p.ackermann)
+    key = (p.wheelbase, p.track, p.ackermann, p.steer)  # the marker moves with φ
     if h["plot_key"] != key:
         h["plot_key"] = key
         h["plot"].data = _plot_data(p)
@@ -422,6 +434,96 @@ CHECKS = (
 # fmt: on
 
 
+# --------------------------------------------------------------------------- exercises
+def _recent(traj: Trajectory) -> Trajectory:
+    """The part of the run since the last parameter change (the present settings)."""
+    t0 = traj.param_timeline[-1][0] if traj.param_timeline else -math.inf
+    m = traj.t >= t0 - 1e-9
+    rs = {k: r[m] for k, r in traj.readouts.items()}
+    return dataclasses.replace(traj, t=traj.t[m], states=traj.states[m], readouts=rs)
+
+
+def _front_slip(traj: Trajectory) -> float | None:
+    """The larger front-wheel side slip [rad] measured from the path since the last change
+    (median over the samples), or None when the car has not driven a second with them."""
+    run = _recent(traj)
+    if len(run.t) < 30 or abs(traj.params.speed) < 0.05:
+        return None
+    return max(abs(float(np.median(_path_slip(run, k)))) for k in ("fl", "fr"))
+
+
+DRIVE = ("drive for a second with these settings.", "press Play, Speed v ≠ 0")
+
+
+def _ex_one_centre(traj: Trajectory) -> Verdict:
+    p = traj.params
+    gap, deg, slip = p.model.mismatch.rear_axle_gap, math.degrees(abs(p.steer)), _front_slip(traj)
+    if not any(pp.ackermann < 100.0 for _, pp in traj.param_timeline):
+        return not_yet("this run has not steered off Ackermann yet.", "press Parallel steering")
+    if deg < 10.0 - 1e-9 or gap is None or gap > 1e-4:
+        gap_text = "none" if gap is None else f"{gap:.4f} m"
+        return not_yet(f"steering {deg:.0f}°, the gap is {gap_text}.", "steer ≥ 10°, blend up")
+    if slip is None:
+        return not_yet(*DRIVE)
+    return yes(
+        f"the axle lines meet at C (gap {gap:.4f} m) and the measured front-wheel slip "
+        f"is {math.degrees(slip):.4f}°: every wheel rolls on a circle about C."
+    )
+
+
+def _ex_scrub(traj: Trajectory) -> Verdict:
+    p, slip = traj.params, _front_slip(traj)
+    if p.ackermann > 0.0:
+        return not_yet(f"the blend is at {p.ackermann:.0f} %.", "set Ackermann to 0 % first")
+    if slip is None:
+        return not_yet(*DRIVE)
+    if math.degrees(slip) > 5.0:
+        return yes(f"the path shows a front tyre slipping sideways at {math.degrees(slip):.2f}°.")
+    return not_yet(f"the front tyres slip at most {math.degrees(slip):.2f}°.", "steer harder")
+
+
+def _ex_circle(traj: Trajectory) -> Verdict:
+    run = _recent(traj)
+    turned = math.degrees(float(np.ptp(run.state("psi")))) if len(run.t) else 0.0
+    if turned < 90.0:
+        return not_yet(f"the car has turned {turned:.0f}° with these settings.", "Play, wait")
+    _, _, r = paths.fit_circle(np.column_stack([run.state("x"), run.state("y")]))
+    if abs(r - 3.0) <= 0.1:
+        return yes(f"the rear-axle midpoint drove a circle of radius {r:.3f} m.")
+    return not_yet(f"the measured circle has radius {r:.3f} m.", "R = l cot φ: change φ")
+
+
+# fmt: off
+EXERCISES = (
+    Exercise("one-centre", "Press 'Parallel steering (0 %)' and steer at least 10°, then find "
+             "the Ackermann % at which the inner and outer front wheels' circles share one "
+             "centre (Gap of front lines on rear axle line 0.0000 m), and drive a second.",
+             _ex_one_centre, "each front wheel rolls about where its axle line crosses the "
+             "rear axle line"),
+    Exercise("parallel-scrub", "With Ackermann at 0 % (parallel steering), find a Steering "
+             "angle φ at which a front tyre slips sideways by more than 5° (Side slip front-left "
+             "/ front-right), and drive a second.", _ex_scrub, "scrub grows with φ"),
+    Exercise("circle-3m", "Drive the rear-axle midpoint on a circle of radius 3.0 m (± 0.1 m; "
+             "the readout 'Turning radius R'): set φ, then Play for a quarter turn.", _ex_circle,
+             "R = l cot φ at 100 %"),
+)
+# fmt: on
+
+
+def equation(state: np.ndarray, p: Params) -> str:
+    inner, outer, diff = _cot_diff(p, p.steer)
+    d_l = p.track / p.wheelbase
+    ref = f"d / l = {p.track:.2f} m / {p.wheelbase:.2f} m = {d_l:.3f}"
+    if diff is None:
+        return f"straight ahead (φ = 0): no turn, no centre C; {ref}"
+    rel = "=" if abs(diff - d_l) < 5e-4 else "<" if diff < d_l else ">"
+    return (
+        f"cot φ_o − cot φ_i = cot {math.degrees(outer):.2f}° − cot {math.degrees(inner):.2f}° = "
+        f"{_cot(outer):.3f} − {_cot(inner):.3f} = {diff:.3f}  \n{rel} {ref}"
+        + ("" if rel == "=" else ": the axle lines miss, the tyres scrub")
+    )
+
+
 # --------------------------------------------------------------------------- actions
 ACTIONS = (
     Action.preset("parallel", "Parallel steering (0 %)", "Both wheels at φ", ackermann=0.0),
@@ -432,6 +534,6 @@ ACTIONS = (
 
 DT = 0.01
 ORDER = 20
-CAMERA = ((2.3, -2.6, 4.3), (2.1, 1.8, 0.0))
+CAMERA = ((2.2, -1.4, 3.0), (2.1, 1.8, 0.0))  # the camera follows the robot from here
 MAIN_PLOT = "cot φ_o − cot φ_i against steering"
 FOLLOW = "/robot"

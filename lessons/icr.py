@@ -51,9 +51,14 @@ one C, and one of them has to slip (slide 13: "if no single C → wheel(s) slip 
 
 - grey lines: each wheel's axle line, drawn long enough to reach C;
 - red sphere **C** and the circle the rear-axle midpoint drives on (radius |R|);
-- green arrows: each contact point's velocity, perpendicular to the line from C to the wheel;
+- green arrows: each contact point's velocity, perpendicular to the line from C to the wheel
+  (they change at once when you move a slider, even while the run is paused);
 - yellow spokes: the wheels roll (their angle is integrated from the wheel rates);
-- orange trail: the path of the rear-axle midpoint.
+- orange trail: the path of the rear-axle midpoint;
+- the chart: each wheel's contact speed divided by v against the steering angle φ, for the
+  wheelbase and track you set. The dots are the present φ; the magenta dot is the speed the
+  detuned right rear wheel's tread runs at, and its distance from the green curve is the slip
+  (divided by v).
 
 Numbers: wheel radius r = 0.2 m for every wheel. Source: A. Ghosal, *Robotics: basics and
 advanced concepts*, NPTEL 2020, slides 12–13.
@@ -78,6 +83,9 @@ MAX_STEER = math.radians(60)
 ARROW_SCALE = 0.8  # m of arrow per m/s
 FAR = 60.0  # an ICR farther than this from the robot is drawn as "at infinity"
 WHEELS = ("front", "left", "right")
+MAIN_PLOT = "Wheel speeds ÷ v against steering φ"
+OFF = -10.0  # chart value of a dot that is not shown (the chart's y range is fixed)
+DOT = {"points": {"show": True, "size": 10}, "width": 0}
 
 # fmt: off
 PARAMS = (
@@ -195,7 +203,29 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["c2_label"] = v.add_label(sc, "/robot/icr/C2_label", "C′ (rear wheels)", (0.0, 0.0, 0.35))
     h["c2_line"] = v.add_segments(sc, "/robot/icr/C2_line", 1, color=v.SLIP, thickness=2.0)
     h["trail"] = v.add_trail(sc, "/icr/trail")
+    curves = (("rear-left (bicycle: rear)", v.BODY), ("rear-right", v.VELOCITY), ("front", v.TRAIL))
+    dots = (("present φ", v.ICR, DOT), ("right-rear tread (detuned)", v.SLIP, DOT))
+    h["plot"] = view.add_plot(
+        MAIN_PLOT, "φ (°)", curves + dots, y_label="speed ÷ v", y_range=(-1.0, 3.0),
+        x_range=(-60.0, 60.0),
+    )  # fmt: skip
     return h
+
+
+def plot_data(p: Params) -> tuple[np.ndarray, ...]:
+    """(φ in degrees, left, right, front, dots, detuned tread): slide 13's contact speeds ÷ v,
+    v_l / v = 1 − d tan φ / (2l), v_r / v = 1 + d tan φ / (2l), v_f / v = 1 / cos φ, on a grid
+    of φ and at four rows at the present φ that carry the dots (off the chart elsewhere)."""
+    tri = p.vehicle == "tricycle"
+    phi = np.r_[np.linspace(-MAX_STEER, MAX_STEER, 121), np.full(4, p.steer)]
+    k = (p.track if tri else 0.0) * np.tan(phi) / (2.0 * p.wheelbase)
+    left, right, front = 1.0 - k, 1.0 + k if tri else np.full_like(k, OFF), 1.0 / np.cos(phi)
+    dots, tread = np.full_like(phi, OFF), np.full_like(phi, OFF)
+    dots[-4:-1] = left[-1], right[-1], front[-1]
+    if tri and p.detune != 0.0:
+        tread[-1] = (1.0 + p.detune / 100.0) * right[-1]
+    order = np.argsort(phi, kind="stable")
+    return tuple(a[order] for a in (np.degrees(phi), left, right, front, dots, tread))
 
 
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
@@ -216,6 +246,7 @@ def _draw_construction(h: dict[str, Any], p: Params, m: Model) -> None:
     """Axle lines, C, the rear point's circle, velocity arrows and the slip construction, in
     the body frame: origin at the rear-axle midpoint, x forward, y to the left."""
     tri, wb, s = m.tricycle, p.wheelbase, m.slip
+    h["plot"].data = plot_data(p)
     h["wheels"]["right"].frame.visible = tri
     half = m.body["left"][1]
     chassis = np.array([[[0.0, 0.0], [wb, 0.0]], [[0.0, -half], [0.0, half]]])
@@ -357,9 +388,9 @@ CHECKS = (
     ),
     Check(
         "detuned wheel slips",
-        "Tricycle, detune +15 %: the right rear wheel now spins faster than the ground passes "
-        "(magenta arrow, slip readout ≈ 0.15 v_right), while the front and left wheels still "
-        "roll without slip and the body keeps the same circle about C.",
+        "Tricycle, detune +15 %: the right rear wheel now spins 15 % faster than one C needs "
+        "(magenta arrow; 'Right-rear slip' = 0.15 × its contact speed), while the front and "
+        "left wheels still roll without slip and the body keeps the same circle about C.",
         dict(
             vehicle="tricycle",
             steer=math.radians(20),
@@ -382,6 +413,116 @@ CHECKS = (
 )
 
 
+# --------------------------------------------------------------------------- exercises
+def _since_change(traj: Trajectory) -> int:
+    """The first sample recorded with the parameters now in force."""
+    t0 = traj.param_timeline[-1][0] if traj.param_timeline else 0.0
+    return int(np.searchsorted(traj.t, t0 - 1e-9))
+
+
+def _judge_circle(traj: Trajectory) -> Verdict:
+    i = _since_change(traj)
+    psi, xy = traj.state("psi")[i:], traj.states[i:, :2]
+    turned = math.degrees(abs(psi[-1] - psi[0])) if len(psi) else 0.0
+    if turned < 180.0:
+        return not_yet(
+            f"the robot has turned {turned:.0f}° since your last change, less than half a circle.",
+            hint="press Play and let it drive on",
+        )
+    radius = paths.fit_circle(xy)[2]
+    if abs(radius - 2.0) > 0.05:
+        return not_yet(
+            f"the path is a circle of radius {radius:.2f} m, not 2.00 m.",
+            hint="R = l cot φ: with Wheelbase l = 1.20 m, φ ≈ 31° gives R ≈ 2 m",
+        )
+    return yes(
+        f"the rear-axle midpoint turned {turned:.0f}° round a circle of radius {radius:.2f} m "
+        "(fitted to its path): R = l cot φ."
+    )
+
+
+def _judge_slip(traj: Trajectory) -> Verdict:
+    slip = np.nan_to_num(traj.readouts["slip_speed"])
+    on = np.abs(slip[1:]) >= 0.02
+    seconds = float(np.sum(np.diff(traj.t)[on]))
+    if seconds < 2.0:
+        return not_yet(
+            f"the right rear wheel slipped for {seconds:.1f} s of the run (2 s needed).",
+            hint="set Vehicle to tricycle, the detune to +10 % or more, and press Play",
+        )
+    k = int(np.argmax(np.abs(slip)))
+    return yes(
+        f"the right rear wheel slipped for {seconds:.1f} s: 'Right-rear slip' reached "
+        f"{slip[k]:.3f} m/s (slip ratio {traj.readouts['slip_ratio'][k]:.3f}) while the front "
+        "and left wheels kept rolling: no single C fits all three wheels."
+    )
+
+
+def _judge_straight(traj: Trajectory) -> Verdict:
+    i = _since_change(traj)
+    x, y, psi = traj.state("x")[i:], traj.state("y")[i:], traj.state("psi")[i:]
+    if kin.bicycle_turning_radius(traj.params.steer, 1.0) is not None:
+        turned = math.degrees(abs(psi[-1] - psi[0])) if len(psi) else 0.0
+        return not_yet(
+            f"there is still an ICR (φ = {math.degrees(traj.params.steer):.1f}°) and the "
+            f"heading ψ turned {turned:.1f}° since your last change.",
+            hint="press 'Straight (φ = 0)' or set φ to 0°, then Play",
+        )
+    run = float(math.hypot(x[-1] - x[0], y[-1] - y[0])) if len(x) else 0.0
+    if run < 1.0:
+        return not_yet(f"the robot has driven {run:.2f} m straight (1 m needed).", "press Play")
+    return yes(
+        f"at φ = 0° the axle lines are parallel, so there is no C: the robot drove {run:.2f} m "
+        f"and its heading ψ changed by {math.degrees(abs(psi[-1] - psi[0])):.1f}°."
+    )
+
+
+EXERCISES = (
+    Exercise(
+        "circle-2m",
+        "Drive a circle of radius 2 m: set 'Steering angle φ' and 'Wheelbase l' so that "
+        "'Turning radius R = l cot φ (signed)' reads about 2.00 m (or −2.00 m), press Play and "
+        "let the robot drive at least half a circle.",
+        _judge_circle,
+        "R = l cot φ: a shorter wheelbase or a larger φ makes the circle smaller.",
+    ),
+    Exercise(
+        "detune-slip",
+        "Detune the right rear wheel: set Vehicle to tricycle and 'Right-rear detune (tricycle)' "
+        "to +10 % or more (or −10 % or less), press Play and watch 'Right-rear slip "
+        "r θ̇_r − v_contact' for 2 s.",
+        _judge_slip,
+        "The magenta arrow and the magenta dot on the chart show the slip.",
+    ),
+    Exercise(
+        "no-icr",
+        "Make C disappear: find the 'Steering angle φ' at which the status reads 'no ICR "
+        "(straight line)', press Play and drive 1 m: the 'Heading ψ' must not change.",
+        _judge_straight,
+        "Where do two parallel axle lines meet?",
+    ),
+)
+
+
+def equation(state: np.ndarray, p: Params) -> str:
+    """R = l cot φ and ψ̇ = v / R with the present numbers (and the slip when detuned)."""
+    m: Model = p.model
+    r, deg = kin.bicycle_turning_radius(p.steer, p.wheelbase), math.degrees(p.steer)
+    head = f"R = l cot φ = {p.wheelbase:.2f} m · cot {deg:.1f}°"
+    if r is None:
+        return head + " = ∞: the axle lines are parallel, there is no C, the path is straight"
+    text = (
+        f"{head} = {r:.2f} m, ψ̇ = v / R = {p.speed:.2f} m/s ÷ {r:.2f} m = {p.speed / r:.3f} rad/s"
+    )
+    s = m.slip
+    if s is not None and abs(s.slip_speed) > 1e-12:
+        text += (
+            f"\nright rear slips: r θ̇_r − v_contact = {WHEEL_RADIUS:.2f} m · "
+            f"{s.rate_commanded:.2f} rad/s − {m.speeds.v_right:.2f} m/s = {s.slip_speed:.3f} m/s"
+        )
+    return text
+
+
 ACTIONS = (
     Action.preset("straight", "Straight (φ = 0)", "No ICR: the axle lines are parallel", steer=0.0),
     Action.preset("full_left", "Full left (φ = 60°)", steer=MAX_STEER),
@@ -397,5 +538,5 @@ ACTIONS = (
 
 DT = 0.01
 ORDER = 10
-CAMERA = ((2.3, -2.6, 4.3), (2.1, 1.8, 0.0))
+CAMERA = ((2.2, -1.4, 3.0), (2.1, 1.8, 0.0))  # the camera follows the robot from here
 FOLLOW = "/robot"

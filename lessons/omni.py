@@ -18,7 +18,7 @@ For α = 90° (the ordinary omni-wheel) this is (r θ̇, σ): the wheel drives a
 and slides freely along its axle. A mecanum wheel has α = ±45°. As α → 0 the free direction
 becomes the drive direction and the wheel can no longer move along its axle.
 
-The **close-up** (the big wheel standing beside the robot) is wheel 1 magnified: it turns at θ̇₁
+The **close-up** (the larger wheel standing behind the robot) is wheel 1 magnified: it turns at θ̇₁
 and each barrel turns about its own axis at σ₁ / ρ, ρ = 0.225 r the barrel radius. Its blue arrow
 is r θ̇₁ d, the magenta one the sliding part σ₁ (cos α d + sin α a), the green one their sum, the
 wheel-centre velocity.
@@ -67,11 +67,14 @@ sliding matrix cannot produce forward motion. The L and α sliders apply to the 
 
 - orange bars standing on each wheel: the wheel rate θ̇ᵢ (up = positive, 0.05 m per rad/s);
 - magenta arrows at the contacts: the sliding velocity σᵢ along the barrel's free direction;
-- grey arrow: the commanded velocity; green: the velocity the robot actually has;
+- grey arrow: the commanded velocity; green: the velocity the robot actually has; grey curve:
+  the path its centre will take in the next 3 s. All three change as soon as you move a
+  slider, even while the run is paused;
 - red marker, arc or arrow: the motion that is lost (singular) or nearly lost (warning);
-- the robot drives on a 2.5 m × 2.5 m tile (grey square): leaving one side it comes back on the
-  other (x, y in the readouts are the true position). The wheels are drawn at one size; they
-  turn so that they roll on the floor.
+- the chart: the condition number κ of [R] as L3 would change it (L1, L2 and α as you set
+  them), with the present L3 as a dot. κ shoots up where L1 + L2 + L3 = 0: there [R] cannot
+  be inverted. The dashed line is the level above which the status warns. The drawn wheels
+  all have one size; they turn so that they roll on the floor.
 
 Source: A. Ghosal, *Robotics: basics and advanced concepts*, NPTEL 2020, slides 15–16
 (omni-wheel of Balakrishna & Ghosal, 1995).
@@ -95,7 +98,6 @@ MEC_HALF_LENGTH = 0.25  # m
 MEC_HALF_WIDTH = 0.20  # m
 BARREL_FRACTION = 0.225  # barrel radius / wheel radius
 COND_WARN = 30.0  # condition number of [R] above which the status warns
-TILE = 1.25  # the floor tile is [-TILE, TILE]^2 for drawing
 MAX_SPEED = 0.5  # m/s
 MAX_RATE = math.radians(90)  # rad/s
 
@@ -107,11 +109,17 @@ BAR_MAX = 0.3  # bars are clipped to +-BAR_MAX
 SIGMA_SCALE = 0.8  # m of arrow per m/s
 VEL_SCALE = 1.0  # m of arrow per m/s
 ARC_N = 40
-CLOSE_POS = (-2.0, 0.7)  # world position of the close-up wheel
+LABEL_OUT = 0.14  # wheel-rate labels sit this far outside their wheel
+PREDICT_SECONDS = 3.0  # the predicted path of the centre
+CLOSE_OFFSET = (0.6, 0.8)  # the close-up stands here, beside and behind the robot (world)
 CLOSE_YAW = math.radians(-40)
-CLOSE_R = 0.40  # outer radius of the close-up wheel
-CLOSE_RHO = 0.09  # barrel radius in the close-up
+CLOSE_K = 0.5  # size of the close-up: 1 = a wheel of radius 0.4 m
+CLOSE_R = 0.40 * CLOSE_K  # outer radius of the close-up wheel
+CLOSE_RHO = 0.09 * CLOSE_K  # barrel radius in the close-up
 CLOSE_SCALE = 1.0  # m of arrow per m/s in the close-up
+K_TOP = 60.0  # top of the condition-number chart
+MAIN_PLOT = "Condition number κ of [R] against L3"
+DOT = {"points": {"show": True, "size": 10}, "width": 0}
 N_PER_ROW = 6  # slide 15: six barrels per row, two rows
 
 PARAMS = (
@@ -567,11 +575,118 @@ CHECKS = (
 )
 
 
+# --------------------------------------------------------------------------- exercises
+def _f(x: float, digits: int = 3) -> str:
+    """x to ``digits`` decimals, never "-0.000"."""
+    return f"{round(float(x), digits) + 0.0:.{digits}f}"
+
+
+def _since_change(traj: Trajectory) -> int:
+    """The first sample recorded with the parameters now in force."""
+    t0 = traj.param_timeline[-1][0] if traj.param_timeline else 0.0
+    return int(np.searchsorted(traj.t, t0 - 1e-9))
+
+
+def _judge_sideways(traj: Trajectory) -> Verdict:
+    i = _since_change(traj)
+    pose = traj.states[i:, :3]
+    if len(pose) < 2:
+        return not_yet("the robot has not moved since your last change.", "press Play")
+    x, y, psi = (pose - pose[0]).T
+    c, s = math.cos(pose[0, 2]), math.sin(pose[0, 2])
+    ahead, side = x[-1] * c + y[-1] * s, -x[-1] * s + y[-1] * c  # in the starting body frame
+    turned = math.degrees(float(np.max(np.abs(psi))))
+    if turned > 0.5 or abs(ahead) > 0.05 or abs(side) < 0.5:
+        return not_yet(
+            f"since your last change the robot moved {_f(side, 2)} m sideways and {_f(ahead, 2)} m "
+            f"forward, and its heading ψ changed by up to {turned:.1f}°.",
+            hint="command only 'Desired ẏ (body, left)' (or press 'Move +y') and let it run",
+        )
+    return yes(
+        f"the robot moved {_f(side, 2)} m sideways ({_f(ahead)} m forward) with its heading ψ "
+        f"fixed (it changed by {turned:.3f}°): its wheel rates can make any motion."
+    )
+
+
+def _judge_singular(traj: Trajectory) -> Verdict:
+    p, k = traj.params, traj.params.model
+    total = p.L1 + p.L2 + p.L3
+    if p.robot == MECANUM or k.rank_r == 3:
+        return not_yet(
+            f"[R] can still be inverted: L1 + L2 + L3 = {total:.2f} m, condition number "
+            f"{k.cond:.1f}.",
+            hint="choose the three-omni robot and watch the chart: where does κ shoot up?",
+        )
+    return yes(
+        f"at L1 + L2 + L3 = {abs(total):.2f} m, det[R] = 0 and the condition number is infinite: "
+        f"the wheels can neither make nor stop {describe_twist(k.lost)}."
+    )
+
+
+def _judge_slide_turn(traj: Trajectory) -> Verdict:
+    i, p = _since_change(traj), traj.params
+    psi, t = traj.state("psi")[i:], traj.t[i:]
+    span = float(t[-1] - t[0]) if len(t) else 0.0
+    if not p.sliding_only or abs(p.w) < math.radians(10) or span < 2.0:
+        return not_yet(
+            f"this run has driven {span:.1f} s with 'Drive with sliding speeds only' "
+            f"{'on' if p.sliding_only else 'off'} and ψ̇ = {math.degrees(p.w):.0f}°/s.",
+            hint="tick it, set 'Desired ψ̇ (turn rate)' to 20°/s or more and let it run 2 s",
+        )
+    turned = math.degrees(float(np.max(np.abs(psi - psi[0]))))
+    return yes(
+        f"in {span:.1f} s the heading ψ changed by {turned:.3f}° although ψ̇ = "
+        f"{math.degrees(p.w):.0f}°/s was commanded: turning slides no barrel, so σ alone cannot "
+        "turn the robot ([S] has rank 2)."
+    )
+
+
+EXERCISES = (
+    Exercise(
+        "sideways",
+        "Drive sideways without turning: make the robot move at least 0.5 m to its left or "
+        "right (watch 'x (world)', 'y (world)') while 'heading ψ' stays put.",
+        _judge_sideways,
+        "An ordinary wheel cannot do this; three omni-wheels can.",
+    ),
+    Exercise(
+        "lose-invertibility",
+        "Find the geometry where the three-wheel robot loses invertibility: move the L1, L2 and "
+        "L3 sliders until 'condition number of [R] (unit-free: ψ̇ at L_c)' reads 'infinite' and "
+        "the status says 'singular'.",
+        _judge_singular,
+        "det[R] is proportional to L1 + L2 + L3.",
+    ),
+    Exercise(
+        "sliding-cannot-turn",
+        "Tick 'Drive with sliding speeds only', set 'Desired ψ̇ (turn rate)' to 20°/s or more "
+        "and press Play for 2 s: does 'heading ψ' change?",
+        _judge_slide_turn,
+        "Compare 'robot moves: ψ̇' with what you commanded.",
+    ),
+)
+
+
+def equation(state: np.ndarray, p: Params) -> str:
+    """Wheel 1's row of θ̇ = [R](ẋ, ẏ, ψ̇) with the twist the robot moves with, and det[R]."""
+    k: Kin = p.model
+    u, vv, w = (_f(c) for c in k.move)
+    r, td = f"{p.r:.3f} m", _f(k.theta_dot[0], 2)
+    if p.robot == MECANUM:
+        arm = MEC_HALF_LENGTH + MEC_HALF_WIDTH
+        return (
+            f"θ̇₁ = (ẋ − ẏ − (l_x + l_y) ψ̇) / r = ({u} − {vv} − {arm:.2f} m · {w} rad/s) / {r} "
+            f"= {td} rad/s\n[R] is 4 × 3 of rank {k.rank_r}; condition number κ = {k.cond:.2f}"
+        )
+    cot, total = _f(1.0 / math.tan(p.alpha)), _f(p.L1 + p.L2 + p.L3, 2)
+    return (
+        f"θ̇₁ = (ẏ + L₁ ψ̇ − ẋ cot α) / r = ({vv} + {p.L1:.2f} m · {w} rad/s − {u} · {cot}) / "
+        f"{r} = {td} rad/s\ndet[R] = (√3/2)(L₁ + L₂ + L₃) / (r³ sin²α) = 0.866 · {total} m / "
+        f"({r})³ / {math.sin(p.alpha) ** 2:.3f} = {_f(k.det or 0.0, 0)} 1/m²"
+    )
+
+
 # --------------------------------------------------------------------------- view
-def _wrap(c: float) -> float:
-    return (c + TILE) % (2 * TILE) - TILE
-
-
 Quat = tuple[float, float, float, float]
 
 
@@ -587,7 +702,7 @@ def _barrels(alpha: float) -> list[tuple[tuple[float, float, float], Quat]]:
     rc = CLOSE_R - CLOSE_RHO
     tilt = v.quat_axis("x", alpha - math.pi / 2)
     out = []
-    for y_off, phase in ((-0.08, 0.0), (0.08, math.pi / N_PER_ROW)):
+    for y_off, phase in ((-0.08 * CLOSE_K, 0.0), (0.08 * CLOSE_K, math.pi / N_PER_ROW)):
         for k in range(N_PER_ROW):
             phi = phase + 2 * math.pi * k / N_PER_ROW - math.pi / 2
             pos = (rc * math.cos(phi), y_off, rc * math.sin(phi))
@@ -630,25 +745,26 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["lost_arc"] = v.add_segments(sc, "/robot/lost_arc", ARC_N + 2, color=v.ICR, thickness=4.0)
     h["lost_dir"] = v.add_arrows(sc, "/robot/lost_direction", 2, color=v.ICR, radius=0.015)
     h["lost_label"] = sc.add_label("/robot/lost_label", text="", position=(0.0, 0.0, 0.5))
-    h["trail"] = v.add_trail(
-        sc, "/omni/trail", color=v.TRAIL, thickness=2.5, wrap=TILE, max_jump=0.5
-    )
-    tile = v.add_polyline(sc, "/omni/tile", color=(150, 150, 160), thickness=2.0, z=0.004)
-    corners = TILE * np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]], dtype=float)
-    v.set_polyline(tile, corners, z=0.004)
+    h["plan"] = sc.add_frame("/omni/plan", show_axes=False)  # posed like the robot
+    h["predicted"] = v.add_polyline(sc, "/omni/plan/predicted", color=v.GHOST, thickness=2.0)
+    h["trail"] = v.add_trail(sc, "/omni/trail", color=v.TRAIL, thickness=2.5)
+    curves = (("κ of [R]", v.ICR), (f"warning above {COND_WARN:.0f}", v.GHOST, {"dash": [6, 4]}))
+    h["plot"] = view.add_plot(
+        MAIN_PLOT, "L3 (m)", (*curves, ("present L3", v.BODY, DOT)), y_label="κ",
+        y_range=(0.0, K_TOP), x_range=(-0.6, 0.6),
+    )  # fmt: skip
 
-    # close-up of wheel 1
-    cx, cy = CLOSE_POS
-    sc.add_frame("/closeup", show_axes=False, position=(cx, cy, 0.0), wxyz=v.quat_yaw(CLOSE_YAW))
+    # close-up of wheel 1: it follows the robot's position, not its heading
+    h["closeup"] = sc.add_frame("/closeup", show_axes=False, wxyz=v.quat_yaw(CLOSE_YAW))
     h["close_wheel"] = sc.add_frame("/closeup/wheel", show_axes=False, position=(0, 0, CLOSE_R))
     sc.add_cylinder(
         "/closeup/wheel/hub",
         radius=CLOSE_R - 2 * CLOSE_RHO + 0.02,
-        height=0.26,
+        height=0.26 * CLOSE_K,
         color=(200, 60, 70),
         wxyz=v.quat_axis("x", math.pi / 2),
     )
-    spoke = (2 * (CLOSE_R - CLOSE_RHO), 0.28, 0.05)
+    spoke = (2 * (CLOSE_R - CLOSE_RHO), 0.28 * CLOSE_K, 0.05 * CLOSE_K)
     sc.add_box("/closeup/wheel/spoke", dimensions=spoke, color=v.SPOKE)
     h["barrel_frames"], h["barrel_spins"] = [], []
     for j, (pos, q) in enumerate(_barrels(float(p.alpha))):
@@ -658,15 +774,15 @@ def build(view: Any, p: Params) -> dict[str, Any]:
         sc.add_cylinder(
             f"{path}/spin/roller",
             radius=CLOSE_RHO,
-            height=0.2,
+            height=0.2 * CLOSE_K,
             color=(175, 178, 190),
             radial_segments=16,
         )
         sc.add_box(
             f"{path}/spin/stripe",
-            dimensions=(0.03, 0.04, 0.19),
+            dimensions=(0.03 * CLOSE_K, 0.04 * CLOSE_K, 0.19 * CLOSE_K),
             color=(250, 210, 60),
-            position=(CLOSE_RHO - 0.01, 0.0, 0.0),
+            position=(CLOSE_RHO - 0.01 * CLOSE_K, 0.0, 0.0),
         )
     h["barrel_alpha"] = float(p.alpha)
     for key, path, color in (
@@ -674,22 +790,34 @@ def build(view: Any, p: Params) -> dict[str, Any]:
         ("close_slide", "slide", v.SLIP),
         ("close_sum", "centre_velocity", v.VELOCITY),
     ):
-        h[key] = v.add_arrows(sc, f"/closeup/{path}", 1, color=color, radius=0.018)
-    top = 2 * CLOSE_R
-    sc.add_label(
-        "/closeup/title",
-        text="wheel 1, close-up",
-        position=(0.0, 0.0, top + 0.22),
-        anchor="bottom-center",
-    )
+        h[key] = v.add_arrows(sc, f"/closeup/{path}", 1, color=color, radius=0.012)
     h["close_label"] = sc.add_label(
         "/closeup/label",
         text="",
-        position=(0.0, 0.0, top + 0.12),
+        position=(0.0, 0.0, 2 * CLOSE_R + 0.08),
         anchor="bottom-center",
-        font_screen_scale=0.85,
+        font_screen_scale=0.8,
     )
     return h
+
+
+def cond_curve(p: Params) -> tuple[np.ndarray, ...]:
+    """(L3, κ, warning level, dot) for the chart: the unit-free condition number of [R] with
+    L3 swept over its slider range (L1, L2, r, α as set; the mecanum's does not depend on L),
+    the exact singular L3 = −(L1 + L2) among the rows, and the dot at the present L3 (drawn at
+    the top edge when κ is off the chart)."""
+    mec = p.robot == MECANUM
+    l3 = np.sort(np.r_[np.linspace(-0.6, 0.6, 121), np.clip(-(p.L1 + p.L2), -0.6, 0.6), p.L3])
+    if mec:
+        kappa = np.full_like(l3, p.model.cond)
+    else:
+        mats = (omni.omni_matrix((p.L1, p.L2, c), p.r, alpha=p.alpha) for c in l3)
+        kappa = np.array([omni.unit_free_condition_number(m)[0] for m in mats])
+    kappa = np.minimum(kappa, 2 * K_TOP)  # an infinite κ leaves the chart at the top
+    dot = np.full_like(l3, -K_TOP)
+    at = int(np.searchsorted(l3, p.L3))
+    dot[at] = min(float(p.model.cond), 0.97 * K_TOP)
+    return l3, kappa, np.full_like(l3, COND_WARN), dot
 
 
 def _set_text(h: dict[str, Any], key: str, text: str) -> None:
@@ -721,7 +849,7 @@ def _draw_lost(h: dict[str, Any], k: Kin) -> None:
         segs = np.concatenate([np.stack([pts[:-1], pts[1:]], axis=1), head])
         v.set_segments(h["lost_arc"], segs, z=0.04)
         h["lost_marker"].position = (float(centre[0]), float(centre[1]), 0.04)
-        h["lost_label"].position = (float(centre[0]), float(centre[1]), 0.45)
+        h["lost_label"].position = (float(centre[0]), float(centre[1]), BAR_BASE + BAR_MAX + 0.12)
         h["lost_marker"].visible = h["lost_arc"].visible = True
         text = f"{prefix}: rotation about this point"
     else:
@@ -751,13 +879,13 @@ def _draw_closeup(h: dict[str, Any], k: Kin, state: np.ndarray, p: Params) -> No
     vd, va = omni.omni_wheel_centre_velocity(r, td, sg, alpha)
     # close-up frame: drive direction d = +x, axle a = -y (omni.py: a = d turned -90 deg)
     c = CLOSE_SCALE
-    start = np.array([[0.0, -0.3]])
+    start = np.array([[0.0, -0.3 * CLOSE_K]])
     slide = [c * sg * math.cos(alpha), -c * sg * math.sin(alpha)]
     v.set_arrows(h["close_drive"], start, np.array([[c * r * td, 0.0]]), z=0.02)
     v.set_arrows(h["close_slide"], start, np.array([slide]), z=0.03)
     v.set_arrows(h["close_sum"], start, np.array([[c * float(vd), -c * float(va)]]), z=0.04)
     rho = BARREL_FRACTION * r
-    text = f"θ̇₁ = {td:.2f} rad/s · σ₁ = {sg:.3f} m/s · barrels turn at σ₁/ρ = {sg / rho:.1f} rad/s"
+    text = f"wheel 1 close-up: θ̇₁ = {td:.2f} rad/s, σ₁ = {sg:.3f} m/s, barrels {sg / rho:.1f} rad/s"
     _set_text(h, "close_label", text)
 
 
@@ -765,7 +893,9 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     k: Kin = p.model
     s = STATE.view(state)
     mec = p.robot == MECANUM
-    v.set_pose(h["robot"], _wrap(s.x), _wrap(s.y), s.psi)
+    v.set_pose(h["robot"], s.x, s.y, s.psi)
+    v.set_pose(h["plan"], s.x, s.y, s.psi)
+    h["closeup"].position = (s.x + CLOSE_OFFSET[0], s.y + CLOSE_OFFSET[1], 0.0)
     h["disc"].visible = not mec
     h["box"].visible = mec
     g = k.geometry
@@ -787,7 +917,13 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
         bars[i] = [(px, py, BAR_BASE), (px, py, BAR_BASE + length)]
         ax, ay = 0.05 * k.axles[i]
         zero[i] = [(px - ax, py - ay, BAR_BASE), (px + ax, py + ay, BAR_BASE)]
-        h[f"bar_label_{i}"].position = (px, py, BAR_BASE + max(length, 0.0) + 0.08)
+        dist = float(np.hypot(px, py))
+        out = g.positions[i] / dist if dist > 0.05 else k.axles[i]  # away from the centre
+        h[f"bar_label_{i}"].position = (
+            px + LABEL_OUT * float(out[0]),
+            py + LABEL_OUT * float(out[1]),
+            BAR_BASE + max(length, 0.0) + 0.06,
+        )
         _set_text(h, f"bar_label_{i}", f"θ̇{i + 1} {k.theta_dot[i]:+.1f}")
         sigma = SIGMA_SCALE * k.sigma[i] * k.free_dirs[i]
         v.set_arrows(h["sigma"][i], np.array([[px, py]]), sigma[None, :], z=0.03)
@@ -798,10 +934,17 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     v.set_arrows(h["move"], np.zeros((1, 2)), VEL_SCALE * k.move[None, :2], z=R_VIS + 0.1)
     _draw_lost(h, k)
     _draw_closeup(h, k, state, p)
+    if h.get("drawn_for") is not k:  # what changes with a parameter only
+        h["drawn_for"] = k
+        t = np.linspace(0.0, PREDICT_SECONDS, 48)
+        path = np.array([advance_pose(np.zeros(3), k.move, c)[:2] for c in t])
+        v.set_polyline(h["predicted"], path, z=0.012)
+        h["plot"].data = cond_curve(p)
     if history is not None and len(history) >= 1:
-        h["trail"].update(history, history.states[:, :2])  # folded onto the floor tile
+        h["trail"].update(history, history.states[:, :2])
 
 
 DT = 0.01
 ORDER = 50
-CAMERA = ((-0.45, -2.45, 2.1), (0.35, 0.35, 0.0))
+CAMERA = ((-0.45, -1.6, 1.15), (0.1, 0.1, 0.05))
+FOLLOW = "/robot"

@@ -59,8 +59,13 @@ the v and ω sliders are ignored; any drive button cancels it.
 
 - orange trail: the contact point's path; blue arrow: the heading φ; green arrow: the
   velocity of the contact point (from the path);
+- grey arrow and grey curve: the velocity you command (v along the heading) and the path the
+  disk will roll with your v and ω (one full circle, or the next 5 s); they change as soon as
+  you move a slider, even while the run is paused;
 - grey line: the axle line, the forbidden direction of motion;
-- the plot: ẋ sin φ − ẏ cos φ against time (flat at zero).
+- the chart: the contact point's velocity split along the heading (ẋ cos φ + ẏ sin φ, the
+  rolling speed v) and across it (ẋ sin φ − ẏ cos φ), against time. The first follows your v;
+  the second stays flat at zero whatever you do.
 
 Disk radius r = 0.3 m. Manoeuvre speed 0.5 m/s, turning rate 1 rad/s. Source: A. Ghosal,
 *Robotics: basics and advanced concepts*, NPTEL 2020, slides 10–11.
@@ -76,6 +81,7 @@ import numpy as np
 from wmr_lab import view as v
 from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics import kinematics as kin
+from wmr_lab.physics import paths
 
 RADIUS = 0.3  # m, disk radius (only for the rolling angle and the picture)
 WIDTH = 0.06  # m
@@ -86,14 +92,14 @@ DRIVE_TURN = 0.8  # rad/s, the "turn left"/"turn right" buttons
 PARKED_DISTANCE = 0.02  # m
 PARKED_HEADING = math.radians(2)
 ARROW_SCALE = 1.0  # m of arrow per m/s
-PLOT_WINDOW = 20.0  # s of history in the residual plot
+PLOT_WINDOW = 20.0  # s of history in the chart
 PLOT_POINTS = 400
+PREDICT_SECONDS = 5.0  # the predicted path: one full circle at most, or this long
 
 DT = 0.01
 ORDER = 30
 CAMERA = ((0.2, -3.6, 3.4), (1.6, 1.0, 0.0))
-PLOT_TITLE = "Constraint on the path: ẋ sin φ − ẏ cos φ"
-MAIN_PLOT = PLOT_TITLE
+MAIN_PLOT = "Contact-point velocity along and across the heading"
 FOLLOW = "/robot"
 
 # fmt: off
@@ -124,6 +130,7 @@ READOUTS = (
     Readout("status", "Status"),
     Readout("residual", "ẋ sin φ − ẏ cos φ (from the path)", "m/s", 9),
     Readout("speed", "Contact-point speed (from the path)", "m/s"),
+    Readout("radius", "Turning radius v/ω", "m"),
     Readout("x", "x", "m"),
     Readout("y", "y", "m"),
     degrees_readout("phi", "Heading φ (wrapped)", 1),
@@ -230,6 +237,7 @@ def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
         "status": _status(s, distance, heading_err),
         "residual": float(kin.disk_constraint(s.vx_fd, s.vy_fd, s.phi_mid)),
         "speed": math.hypot(s.vx_fd, s.vy_fd),
+        "radius": p.v / p.omega if abs(p.omega) > 1e-9 else None,
         "x": s.x,
         "y": s.y,
         "phi": _wrap(s.phi),
@@ -247,6 +255,9 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["axle"] = v.add_segments(sc, "/robot/axle_line", 1, color=v.AXLE_LINE, thickness=2.0)
     h["heading"] = v.add_arrows(sc, "/disk/heading", 1, color=(40, 60, 150), radius=0.03)
     h["velocity"] = v.add_arrows(sc, "/disk/velocity", 1, color=v.VELOCITY, radius=0.04)
+    h["plan"] = sc.add_frame("/disk/plan", show_axes=False)  # posed like the disk
+    h["command"] = v.add_arrows(sc, "/disk/plan/commanded", 1, color=v.GHOST, radius=0.06)
+    h["predicted"] = v.add_polyline(sc, "/disk/plan/predicted", color=v.GHOST, thickness=2.0)
     h["trail"] = v.add_trail(sc, "/disk/trail")
     h["target"] = sc.add_frame("/target", show_axes=False)
     sc.add_cylinder(
@@ -261,30 +272,53 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     arrow = v.add_arrows(sc, "/target/heading", 1, color=v.GHOST, radius=0.03)
     v.set_arrows(arrow, np.zeros((1, 2)), np.array([[0.7, 0.0]]), z=0.02)
     h["target_label"] = v.add_label(sc, "/target/label", "park here", (0.0, 0.0, 0.75))
-    series = (("residual (m/s)", v.SLIP),)
-    h["plot"] = view.add_plot(
-        PLOT_TITLE, "t (s)", series, y_label="m/s", height=160, y_range=(-0.05, 0.05)
-    )
+    series = (("along: ẋ cos φ + ẏ sin φ", v.VELOCITY), ("across: ẋ sin φ − ẏ cos φ", v.SLIP))
+    h["plot"] = view.add_plot(MAIN_PLOT, "t (s)", series, y_label="m/s", y_range=(-1.6, 1.6))
     return h
+
+
+def predicted_path(vel: float, rate: float, n: int = 64) -> np.ndarray:
+    """(n, 2) points of the path from the origin, heading 0, with constant v and ω (slide 11's
+    exact arc): one full circle, or PREDICT_SECONDS if that is shorter."""
+    span = min(2.0 * math.pi / abs(rate), PREDICT_SECONDS) if rate else PREDICT_SECONDS
+    pts, q = [(0.0, 0.0)], (0.0, 0.0, 0.0)
+    for _ in range(n - 1):
+        q = kin.disk_step(q, vel, rate, span / (n - 1))
+        pts.append(q[:2])
+    return np.array(pts)
 
 
 def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: Any) -> None:
     s = STATE.view(state)
     v.set_pose(h["robot"], s.x, s.y, s.phi)
+    v.set_pose(h["plan"], s.x, s.y, s.phi)
     h["wheel"].set(0.0, 0.0, 0.0, s.roll)
     v.set_segments(h["axle"], np.array([[[0.0, -1.2], [0.0, 1.2]]]), z=0.01)
     at, e = np.array([[s.x, s.y]]), np.array([[math.cos(s.phi), math.sin(s.phi)]])
     v.set_arrows(h["heading"], at, 0.7 * e, z=2 * RADIUS + 0.08)
     v.set_arrows(h["velocity"], at, np.array([s.velocity]) * ARROW_SCALE, z=0.06)
     v.set_pose(h["target"], p.target_x, p.target_y, p.target_phi)
+    manual = s.mode < 0.5  # the sliders drive the disk (not the scripted manoeuvre)
+    h["command"].visible = h["predicted"].visible = manual
+    if manual and h.get("predicted_for") != (p.v, p.omega):
+        h["predicted_for"] = (p.v, p.omega)
+        v.set_arrows(h["command"], np.zeros((1, 2)), np.array([p.v * ARROW_SCALE, 0.0]), z=0.03)
+        v.set_polyline(h["predicted"], predicted_path(p.v, p.omega), z=0.015)
     if history is not None and len(history) >= 2:
         h["trail"].update(history, history.states[:, :2])  # x, y
         t = history.t
         first = int(np.searchsorted(t, t[-1] - PLOT_WINDOW))
         idx = np.unique(np.linspace(first, len(t) - 1, PLOT_POINTS).astype(int))
         if len(idx) >= 2:
-            r = np.nan_to_num(history.readout("residual")[idx].copy())
-            h["plot"].data = (t[idx].copy(), r)
+            h["plot"].data = (t[idx].copy(), *along_across(history.states[idx]))
+
+
+def along_across(states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The recorded contact-point velocity (Δx/Δt, Δy/Δt of each step) along the heading and
+    across it (the constraint's residual), φ at the middle of the step."""
+    vx, vy = states[:, STATE["vx_fd"]], states[:, STATE["vy_fd"]]
+    phi = states[:, STATE["phi_mid"]]
+    return vx * np.cos(phi) + vy * np.sin(phi), vx * np.sin(phi) - vy * np.cos(phi)
 
 
 # --------------------------------------------------------------------------- checks
@@ -364,14 +398,139 @@ CHECKS = (
     ),
     Check(
         "spin on the spot",
-        "Set v = 0 and ω = 1.2 rad/s: the disk spins about its contact point, φ changes by "
-        "3.6 rad in 3 s while (x, y) does not move: every φ is possible at one (x, y), so no "
+        "Set v = 0 and ω = 1.2 rad/s: the disk spins about its contact point, φ turns through "
+        "206° in 3 s while (x, y) does not move: every φ is possible at one (x, y), so no "
         "f(x, y, φ) = 0 exists.",
         {"v": 0.0, "omega": 1.2},
         3.0,
         _check_spin,
     ),
 )
+
+
+# --------------------------------------------------------------------------- exercises
+def _since_change(traj: Trajectory) -> int:
+    """The first sample recorded with the parameters now in force."""
+    t0 = traj.param_timeline[-1][0] if traj.param_timeline else 0.0
+    return int(np.searchsorted(traj.t, t0 - 1e-9))
+
+
+def _turned(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """Since the last change: the contact point (x, y) and |φ − φ at the change|."""
+    i = _since_change(traj)
+    phi = traj.state("phi")[i:]
+    return traj.states[i:, :2], np.abs(phi - phi[0]) if len(phi) else np.zeros(1)
+
+
+def _judge_circle(traj: Trajectory) -> Verdict:
+    xy, turned = _turned(traj)
+    done = float(np.degrees(turned.max()))
+    if done < 358.0:
+        return not_yet(
+            f"the disk has turned {done:.0f}° since your last change (360° needed).",
+            "press Play and let it roll",
+        )
+    radius = paths.fit_circle(xy)[2]
+    near = (turned > 1.5 * math.pi) & (turned < 2.5 * math.pi)
+    back = float(np.min(np.hypot(*(xy[near] - xy[0]).T)))
+    if abs(radius - 2.0) > 0.05 or back > 0.05:
+        return not_yet(
+            f"the disk rolled a circle of radius {radius:.2f} m (2 m wanted).",
+            hint="the radius is v/ω: e.g. v = 1.00 m/s with ω = 0.50 rad/s",
+        )
+    return yes(
+        f"the disk rolled a circle of radius {radius:.2f} m (fitted to its path) and after "
+        f"360° came back within {back:.3f} m of where it started, rolling only along φ."
+    )
+
+
+def _judge_spin(traj: Trajectory) -> Verdict:
+    xy, turned = _turned(traj)
+    moved = float(np.max(np.hypot(*(xy - xy[0]).T)))
+    done = float(np.degrees(turned.max()))
+    if moved > 1e-3:
+        return not_yet(
+            f"the contact point moved {moved:.3f} m since your last change.",
+            "set Forward speed v to 0 first",
+        )
+    if done < 360.0:
+        return not_yet(
+            f"the disk has turned {done:.0f}° on the spot (360° needed).",
+            "set a Steering rate ω and press Play",
+        )
+    return yes(
+        f"the heading φ went through {done:.0f}° while (x, y) stayed within {moved:.4f} m: "
+        "every heading is possible at one point, so no relation f(x, y, φ) = 0 holds."
+    )
+
+
+def _judge_park(traj: Trajectory) -> Verdict:
+    p, ro = traj.params, traj.readouts
+    start = float(np.hypot(p.target_x - traj.states[0, 0], p.target_y - traj.states[0, 1]))
+    dist, err = float(ro["distance"][-1]), math.degrees(abs(float(ro["heading_error"][-1])))
+    if np.any(traj.state("mode") >= 0.5):
+        return not_yet(
+            "the scripted manoeuvre drove part of this run.",
+            "press Restart and drive with the buttons or sliders only",
+        )
+    if start < 0.5:
+        return not_yet(
+            f"the target is only {start:.2f} m from the start.",
+            "move the target at least 0.5 m away, then Restart",
+        )
+    if dist >= PARKED_DISTANCE or err >= math.degrees(PARKED_HEADING):
+        return not_yet(
+            f"distance to target {dist:.3f} m, heading error {err:.1f}°.",
+            "turn to face the target, roll to it, then turn to its heading",
+        )
+    return yes(
+        f"you parked by hand {dist:.3f} m and {err:.1f}° from the target, {start:.2f} m from "
+        "the start, with rolling and turning only."
+    )
+
+
+EXERCISES = (
+    Exercise(
+        "full-circle",
+        "Roll a full circle of radius 2 m: set 'Forward speed v' and 'Steering rate ω' so "
+        "that 'Turning radius v/ω' reads 2.00 m, press Play and let the disk come back to "
+        "where it started.",
+        _judge_circle,
+        "The grey curve shows the path before you press Play.",
+    ),
+    Exercise(
+        "spin-on-the-spot",
+        "Turn the disk through a full turn without moving its contact point: x and y must stay "
+        "put while 'Heading φ (wrapped)' goes all the way round.",
+        _judge_spin,
+        "v = 0 and ω ≠ 0 (or the Turn left button).",
+    ),
+    Exercise(
+        "park-by-hand",
+        "Park on the ghost disk by hand, with Forward, Back, Turn left, Turn right or the v and "
+        "ω sliders (not 'Scripted parallel parking'), until the status says 'parked!' ("
+        "'Distance to target' below 0.02 m, 'Heading error to target' below 2°).",
+        _judge_park,
+        "You can never move sideways: turn, roll, turn.",
+    ),
+)
+
+
+def _f(x: float, digits: int = 3) -> str:
+    """x to ``digits`` decimals, never "-0.000"."""
+    return f"{round(float(x), digits) + 0.0:.{digits}f}"
+
+
+def equation(state: np.ndarray, p: Params) -> str:
+    """The no-slip constraint and v = r θ̇ with the velocity of the last step."""
+    s = STATE.view(state)
+    vx, vy, deg = s.vx_fd, s.vy_fd, _f(math.degrees(_wrap(s.phi_mid)), 1)
+    along = vx * math.cos(s.phi_mid) + vy * math.sin(s.phi_mid)
+    res = _f(kin.disk_constraint(vx, vy, s.phi_mid))
+    return (
+        f"ẋ sin φ − ẏ cos φ = {_f(vx)} m/s · sin {deg}° − {_f(vy)} m/s · cos {deg}° = {res} m/s"
+        f"\nv = r θ̇ = {RADIUS:.2f} m · {_f(along / RADIUS)} rad/s = {_f(along)} m/s"
+    )
 
 
 # --------------------------------------------------------------------------- actions

@@ -21,18 +21,15 @@ trailer's wheels roll without side slip, like the disk of slide 10; that gives i
 
 Drive straight and steer left. The tractor turns left at once, but a hitch *behind* the rear
 axle swings **right** (the tractor's rear end pivots about C₀), so the trailer first yaws the
-wrong way, dψ₁/dt = −a dψ₀/dt / L_t at θ = 0, and its axle moves to the right, about
-a dψ₀/dt v t² / (2 L_t), before it follows the tractor to the left. Slide 14: "steering front wheel
-to the 'left' results in 'right' motion of wheels on third axle: non-minimum phase system".
-A controller (or a driver) that reacts to the trailer's position sees it go the wrong way
-first. With the hitch on the axle (a = 0) the hitch only moves forward and the trailer follows
-without a wrong-way phase; with the hitch ahead (a < 0) it swings left with the tractor.
+wrong way, dψ₁/dt = −a dψ₀/dt / L_t at θ = 0, and its axle moves right, about
+a dψ₀/dt v t² / (2 L_t), before it follows the tractor left: "steering front wheel to the 'left'
+results in 'right' motion of wheels on third axle: non-minimum phase system" (slide 14). A
+driver watching the trailer sees it go the wrong way first. With the hitch on the axle (a = 0)
+the trailer follows without a wrong-way phase; ahead of it (a < 0) it swings left at once.
 
-The plot shows the trailer axle's lateral displacement (world Y, the initial heading frame: the rig
-starts aligned along X) right after the steering step, and the readouts give the wrong-way dip's
-size and duration, both predicted (wmr_lab.physics.kinematics.trailer_wrong_way, a fine-step
-simulation) and measured from this run. It is small (centimetres) because it grows only like t²
-while the tractor's own turn soon dominates: raise a, shorten L_t or steer harder to see it grow.
+The plot shows the trailer axle's lateral Y₁ (world Y: the rig starts along X) as the steering
+starts; the readouts give the dip's size and duration, predicted (kinematics.trailer_wrong_way)
+and measured. It is small: it grows only like t² while the tractor's own turn soon dominates.
 
 ## Reversing and jackknife
 
@@ -51,7 +48,9 @@ stop θ from growing (wmr_lab.physics.kinematics.jackknife_angle):
 - grey lines: the axle lines (tractor rear and front, trailer); red sphere C₀: the tractor's ICR;
   purple sphere C₁: the trailer's, where its axle line meets the line from C₀ through the hitch (the
   hitch moves perpendicular to C₀H, and the trailer turns about a point on its axle line);
-- orange trail: the tractor's rear axle; purple trail: the trailer axle.
+- orange trail: the tractor's rear axle; purple trail: the trailer axle;
+- thin grey lines ahead: where both axles go in the next 4 s with the present settings; they
+  follow every slider at once, also while paused.
 
 Source: A. Ghosal, *Robotics: basics and advanced concepts*, NPTEL 2020, slide 14.
 """
@@ -67,6 +66,7 @@ import numpy as np
 from wmr_lab import view as v
 from wmr_lab.lab.lesson import *  # the lesson contract: its __all__
 from wmr_lab.physics import kinematics as kin
+from wmr_lab.physics import paths
 
 HITCH_LIMIT = math.radians(90)  # |θ| at which the trailer would hit the tractor: stop
 WHEEL_RADIUS = 0.45  # m (picture only)
@@ -78,6 +78,9 @@ FAR = 80.0  # an ICR farther than this from the tractor is drawn as "at infinity
 ZOOM_POINTS = 300
 WRONG_WAY_TOL = 1e-12  # m: |Y₁| below this does not decide the side yet
 ZOOM_TITLE = "Zoom: trailer axle lateral Y₁ (left +) as the steering starts"
+PREDICT_S, PREDICT_N = 4.0, 20  # the predicted paths: 4 s ahead in 20 steps
+MERGE_ICRS = 1.5  # m: ICRs closer than this share one label
+SLIP_TOL = 5e-4  # sideways speed allowed by the no-slip check, as a fraction of |v|
 
 DT = 0.01
 ORDER = 40
@@ -270,9 +273,10 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["axles"] = v.add_segments(sc, "/icr/axle_lines", 3, thickness=2.0)
     h["construct"] = v.add_segments(sc, "/icr/hitch_line", 1, color=v.GHOST, thickness=1.5)
     h["c0"] = v.add_icr(sc, "/icr/C0", "C₀ tractor", 0.2, 0.6, circle=False)
-    h["c1"] = v.add_icr(sc, "/icr/C1", "C₁ trailer", 0.2, 1.3, TRAILER_COLOR, circle=False)
+    h["c1"] = v.add_icr(sc, "/icr/C1", "C₁ trailer", 0.2, 1.6, TRAILER_COLOR, circle=False)
     h["trail0"] = v.add_trail(sc, "/trails/tractor", color=v.TRAIL, thickness=3.0)
     h["trail1"] = v.add_trail(sc, "/trails/trailer", color=TRAILER_COLOR, thickness=3.0)
+    h["pred"] = [v.add_polyline(sc, f"/trails/predicted_{k}", v.GHOST, 1.5) for k in "01"]
     zoomed = (("trailer axle Y₁ (m)", TRAILER_COLOR),)
     h["zoom"] = view.add_plot(ZOOM_TITLE, "t (s)", zoomed, y_label="m", height=170)
     both = (("tractor rear axle (m)", v.TRAIL), ("trailer axle (m)", TRAILER_COLOR))
@@ -348,6 +352,14 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
         v.set_segments(h["construct"], np.array([[hitch, far_end]]), z=0.025)
     h["c0"].show(c0)
     h["c1"].show(c1)
+    merged = c0 is not None and c1 is not None and math.dist(c0, c1) < MERGE_ICRS
+    h["c0"].label.text = "C₀ ≈ C₁" if merged else "C₀ tractor"  # one label, not two on top
+    h["c1"].label.visible = c1 is not None and not merged
+    s, dt = STATE.view(state), PREDICT_S / PREDICT_N  # where the rig goes with these params
+    n = 0 if s.stopped >= 0.5 else PREDICT_N
+    ahead = kin.trailer_path(rig, p.speed, lambda u: steer_at(s.t + u, p), p.model.rig, dt, n)
+    for k, line in enumerate(h["pred"]):
+        v.set_polyline(line, ahead[:, 2 * k : 2 * k + 2], z=0.03)
 
     if history is None or len(history) < 2:
         return
@@ -404,15 +416,38 @@ def _check_no_wrong_way(traj: Trajectory, rerun: Rerun) -> CheckResult:
     return CheckResult(ok, got, "Y₁ never opposite to the steering, dip 0")
 
 
+def _hitch_angles(traj: Trajectory) -> np.ndarray:
+    d = traj.state("psi0") - traj.state("psi1")
+    return np.arctan2(np.sin(d), np.cos(d))
+
+
 def _check_jackknife(traj: Trajectory, rerun: Rerun) -> CheckResult:
     jk = traj.params.model.jackknife
-    theta = np.abs(np.array([kin.hitch_angle(rig_of(s)) for s in traj.states]))
+    theta = np.abs(_hitch_angles(traj))
     grows = bool(np.all(np.diff(theta) >= -1e-12))
     crossed = jk is not None and float(np.max(theta)) > jk
     stopped = traj.state("stopped")[-1] >= 0.5
     got = f"|θ| grew monotonically: {grows}; max |θ| {math.degrees(float(np.max(theta))):.1f}°, "
     got += f"θ_jk {'none' if jk is None else f'{math.degrees(jk):.1f}°'}; stopped: {stopped}"
     return CheckResult(grows and crossed and stopped, got, "|θ| grows past θ_jk to 90°")
+
+
+def _side_speeds(traj: Trajectory) -> tuple[float, float]:
+    """The largest sideways speed [m/s] of the tractor's rear axle and of the trailer axle,
+    measured from the recorded positions (central differences) across each body's heading."""
+    out = []
+    for x, y, psi in (("x0", "y0", "psi0"), ("x1", "y1", "psi1")):
+        vel = paths.central_velocity(np.column_stack([traj.state(x), traj.state(y)]), traj.t)
+        out.append(float(np.max(np.abs(paths.along_side(vel, traj.state(psi)[1:-1])[1]))))
+    return out[0], out[1]
+
+
+def _check_no_slip(traj: Trajectory, rerun: Rerun) -> CheckResult:
+    tractor, trailer = _side_speeds(traj)
+    tol = SLIP_TOL * abs(float(traj.params.speed))
+    got = f"largest sideways speed: tractor rear axle {tractor:.1e} m/s, trailer axle "
+    got += f"{trailer:.1e} m/s"
+    return CheckResult(max(tractor, trailer) < tol, got, f"both < {tol:.0e} m/s (0.05 % of v)")
 
 
 RIG = {"hitch_offset": 0.5, "wheelbase": 2.5, "trailer_length": 3.5}
@@ -436,5 +471,71 @@ CHECKS = (
           "simulation stops.",
           dict(RIG, speed=-1.5, steer=math.radians(10), step_time=0.0, steer_lock=math.radians(30)),
           20.0, _check_jackknife),
+    Check("wheels roll without side slip",
+          "Steer a sine (25°, period 6 s) for 12 s: measured from the path, neither the tractor's "
+          "rear axle nor the trailer axle moves sideways across its own heading.",
+          {**RIG, **LEFT_STEP, "profile": "sine", "steer": math.radians(25), "sine_period": 6.0},
+          12.0, _check_no_slip),
 )
 # fmt: on
+
+
+# --------------------------------------------------------------------------- exercises
+def _ex_deep_dip(traj: Trajectory) -> Verdict:
+    dip = float(np.max(np.nan_to_num(traj.readouts["ww_size"]), initial=0.0))
+    if dip > 0.05:
+        return yes(f"the trailer axle went {dip * 100:.1f} cm the wrong way first (> 5 cm).")
+    why = f"the deepest wrong-way dip in this run is {dip * 100:.1f} cm."
+    return not_yet(why, "a longer hitch offset, a shorter trailer or more steering, then Restart")
+
+
+def _ex_no_dip(traj: Trajectory) -> Verdict:
+    s = STATE.view(traj.states[-1]) if len(traj.t) else None
+    if s is None or s.ww_phase < Phase.UNDECIDED:
+        return not_yet("the tractor has not steered yet, driving forward.", "press Play")
+    a, toward = traj.params_at(s.t_on).hitch_offset, float(np.max(s.ww_sign * traj.state("y1")))
+    if a > 0.0 or s.ww_size > 0.0:
+        why = f"with a = {a:.2f} m the trailer went {s.ww_size * 100:.1f} cm the wrong way."
+        return not_yet(why, "set a ≤ 0, then Restart")
+    if toward < 0.05:
+        return not_yet(f"Y₁ has moved {toward:.3f} m toward the steering.", "let it run")
+    return yes(f"at a = {a:.2f} m Y₁ moved {toward:.2f} m toward the steering, never away.")
+
+
+def _ex_jackknife(traj: Trajectory) -> Verdict:
+    back = np.array([traj.params_at(float(t)).speed < 0.0 for t in traj.t], dtype=bool)
+    if not back.any():
+        return not_yet("the truck has not reversed in this run.", "set Speed v below 0, Play")
+    worst = math.degrees(float(np.max(np.abs(_hitch_angles(traj))[back])))
+    if worst > 60.0:
+        return yes(f"reversing, the hitch angle grew to {worst:.0f}° (> 60°): it runs away.")
+    return not_yet(f"reversing, |θ| has reached {worst:.1f}° so far.", "steer a little, wait")
+
+
+# fmt: off
+EXERCISES = (
+    Exercise("deep-dip", "Make the trailer go the wrong way by more than 5 cm ('Wrong-way dip, "
+             "measured' above 0.0500 m). Which sliders matter? Does the Speed v?", _ex_deep_dip,
+             "the dip depends on the distance driven, not on the time: speed does not change it"),
+    Exercise("no-dip", "Put the hitch on or ahead of the rear axle (Hitch offset a ≤ 0), Restart "
+             "and Play: the trailer axle lateral Y₁ follows the steering from the start.",
+             _ex_no_dip, "the dip needs the hitch behind the axle"),
+    Exercise("jackknife", "Reverse (Speed v below 0) with a small Steering angle φ and watch "
+             "the hitch angle θ grow past 60°.", _ex_jackknife,
+             "reversing, the trailer's heading is unstable"),
+)
+# fmt: on
+
+
+def equation(state: np.ndarray, p: Params) -> str:
+    phi, th = steer_at(STATE.view(state).t, p), kin.hitch_angle(rig_of(state))
+    yaw0 = p.speed * math.tan(phi) / p.wheelbase
+    pull, swing = p.speed * math.sin(th), p.hitch_offset * yaw0 * math.cos(th)
+    rate = (pull - swing) / p.trailer_length
+    text = (
+        f"ψ̇₀ = v tan φ / l = {p.speed:.2f} · tan {math.degrees(phi):.1f}° / {p.wheelbase:.2f} = "
+        f"{yaw0:.3f} rad/s  \ndψ₁/dt = (v sin θ − a ψ̇₀ cos θ) / L_t = ({pull:.3f} − "
+        f"{f'({swing:.3f})' if swing < 0 else f'{swing:.3f}'}) / {p.trailer_length:.2f} = "
+        f"{rate:.3f} rad/s"
+    )
+    return text + (": opposite to the tractor" if rate * yaw0 < 0.0 else "")

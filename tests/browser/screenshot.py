@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import base64
 import contextlib
-import shutil
 import sys
 import threading
 import time
@@ -32,21 +31,9 @@ REPO = Path(__file__).resolve().parents[2]
 if str(REPO) not in sys.path:  # run as a script from anywhere
     sys.path.insert(0, str(REPO))
 
+from wmr_lab.tools.browser import CHROMIUM_ARGS, find_chromium, launch  # noqa: E402, F401
 from wmr_lab.tools.ports import free_port_block  # noqa: E402  (needs REPO on sys.path)
 
-# Launch arguments measured to work for Debian's chromium under SwiftShader (viser-notes).
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--disable-dev-shm-usage",
-]
 READY_TIMEOUT_MS = 45_000
 
 
@@ -101,17 +88,6 @@ def is_local(url: str) -> bool:
         url = url[len("blob:") :]
     parts = urlsplit(url)
     return parts.scheme in ("http", "https", "ws", "wss") and parts.hostname in LOCAL_HOSTS
-
-
-def find_chromium() -> str | None:
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-def launch(playwright: Any) -> Any:
-    path = find_chromium()
-    if path is None:
-        raise RuntimeError("no chromium on PATH (apt-get install chromium)")
-    return playwright.chromium.launch(executable_path=path, headless=True, args=CHROMIUM_ARGS)
 
 
 READY_JS = """() => {
@@ -236,6 +212,46 @@ PROJECT_JS = """(name) => {
 def project_node(page: Any, name: str = "/robot") -> dict[str, Any] | None:
     """Where the node's origin is on the canvas, in canvas pixels (None if no such node)."""
     return page.evaluate(PROJECT_JS, name)
+
+
+BOX_JS = """([name, exclude]) => {
+  const m = window.__viserMutable;
+  const root = m.nodeRefFromName[name];
+  if (!root) return null;
+  root.updateWorldMatrix(true, true);
+  const skip = new Set(exclude.map((n) => m.nodeRefFromName[n]).filter(Boolean));
+  const V = root.position.constructor;
+  let x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity, n = 0;
+  const walk = (o, f) => { if (skip.has(o)) return; f(o); for (const c of o.children) walk(c, f); };
+  walk(root, (o) => {
+    // solid meshes only: lines (a construction line reaching the ICR) and labels are not the body
+    if (!o.isMesh || o.isLineSegments2 || o.isLine2 || !o.geometry || !o.visible) return;
+    if (!o.geometry.boundingBox) o.geometry.computeBoundingBox();
+    const b = o.geometry.boundingBox;
+    if (!b || !isFinite(b.min.x)) return;
+    for (const cx of [b.min.x, b.max.x]) for (const cy of [b.min.y, b.max.y])
+      for (const cz of [b.min.z, b.max.z]) {
+        const p = new V(cx, cy, cz).applyMatrix4(o.matrixWorld).project(m.camera);
+        x0 = Math.min(x0, p.x); x1 = Math.max(x1, p.x); y0 = Math.min(y0, p.y); y1 = Math.max(y1, p.y);
+        n += 1;
+      }
+  });
+  if (!n) return null;
+  const c = m.canvas, r = c.getBoundingClientRect();
+  return {left: (x0 + 1) / 2 * r.width, right: (x1 + 1) / 2 * r.width,
+          top: (1 - y1) / 2 * r.height, bottom: (1 - y0) / 2 * r.height,
+          width: r.width, height: r.height, canvas_left: r.left, canvas_top: r.top};
+}"""
+
+
+def node_box(
+    page: Any, name: str = "/robot", exclude: Sequence[str] = ()
+) -> dict[str, float] | None:
+    """The node's screen box (CSS px within the canvas: left/right/top/bottom) and the canvas's
+    size and place on the page: the corners of every solid mesh's bounding box under it (not
+    lines or labels, nor the subtrees named in ``exclude``), projected through the page's
+    camera."""
+    return page.evaluate(BOX_JS, [name, list(exclude)])
 
 
 CAMERA_JS = """() => {

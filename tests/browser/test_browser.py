@@ -555,6 +555,7 @@ def test_arrow_keys_on_a_slider_step_it_and_leave_the_camera(lp: LessonPage) -> 
     slider). Paused, so nothing else moves."""
     page, lesson = lp.page, lp.lesson
     pause_and_reset(lp)
+    set_checkbox(lp, "Free camera", True)  # a student who orbits: nothing moves the camera
     p = next(p for p in lesson.params if p.kind == "float")
     thumb, _ = slider_parts(page, input_label(p))
     before_value = float(thumb.get_attribute("aria-valuenow"))
@@ -577,6 +578,16 @@ def test_arrow_keys_on_a_slider_step_it_and_leave_the_camera(lp: LessonPage) -> 
         ),
         "the session to take the stepped value",
     )
+    set_checkbox(lp, "Free camera", False)
+
+
+def set_checkbox(lp: LessonPage, label: str, value: bool) -> None:
+    """Tick or untick the panel's checkbox ``label`` as a student does, and wait for the tab."""
+    uid = wait_for(lambda: lp.page.evaluate(LABEL_FOR_JS, label), f"the label {label!r}")
+    box = lp.page.locator(f'[id="{uid}"]')
+    if box.is_checked() != value:
+        box.click(force=True)
+    wait_for(lambda: lp.session.free_camera.value is value, f"{label} = {value} in the session")
 
 
 def test_reset_restores_defaults(lp: LessonPage) -> None:

@@ -4,6 +4,7 @@ derivations."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -163,10 +164,10 @@ def test_mirror():
 
 def test_plot_data_shows_d_over_l_at_full_ackermann():
     p = _params(wheelbase=1.5, track=0.9, ackermann=100.0)
-    x, y, ref = ak._plot_data(p)
+    x, y, ref, _ = ak._plot_data(p)
     assert len(x) == len(y) == len(ref) >= 2 and np.all(np.isfinite(y))
     assert np.allclose(y, 0.9 / 1.5, atol=1e-9) and np.allclose(ref, 0.6)
-    _, y0, _ = ak._plot_data(p.replace(ackermann=0.0))
+    _, y0, _, _ = ak._plot_data(p.replace(ackermann=0.0))
     assert np.allclose(y0, 0.0, atol=1e-12)
 
 
@@ -205,3 +206,107 @@ def test_an_icr_between_the_rear_wheels_is_warned() -> None:
     assert math.degrees(odd.readouts()["phi_inner"]) > 90.0
     normal = LessonRun("ackermann", {"wheelbase": 1.2, "track": 0.8, "steer": math.radians(40)})
     assert not normal.readouts()["status"].startswith("warning"), normal.readouts()["status"]
+
+
+# --- the plot's marker, cause and effect while paused, exercises, equation ------------------
+def _marker(data):
+    x, y, _, here = (np.asarray(a, dtype=float) for a in data)
+    k = np.flatnonzero(np.isfinite(here))
+    assert len(k) == 1, "exactly one marker point"
+    assert here[k[0]] == y[k[0]]  # on the curve
+    return x[k[0]], here[k[0]]
+
+
+@pytest.mark.parametrize(("deg", "ack"), [(20.0, 100.0), (-13.7, 35.0), (33.3, 0.0)])
+def test_plot_marker_sits_at_the_current_steering(deg, ack):
+    p = _params(wheelbase=1.5, track=0.9, steer=math.radians(deg), ackermann=ack)
+    x, y = _marker(ak._plot_data(p))
+    assert x == pytest.approx(deg, abs=1e-9)
+    # independent: the blended angles, φ_i,o = φ + b (atan(l / (R ∓ d/2)) − φ), R = l cot|φ|
+    phi, b = math.radians(abs(deg)), ack / 100.0
+    r = 1.5 / math.tan(phi)
+    fi, fo = (
+        phi + b * (math.atan(1.5 / (r - 0.45)) - phi),
+        phi + b * (math.atan(1.5 / (r + 0.45)) - phi),
+    )
+    assert y == pytest.approx(1 / math.tan(fo) - 1 / math.tan(fi), abs=1e-9)
+    assert np.all(np.diff(ak._plot_data(p)[0]) > 0)  # uPlot needs sorted x
+
+
+def test_paused_changes_show_at_once(fake_scene):
+    view = _fake_view(fake_scene)
+    run = LessonRun(L, {"ackermann": 60.0})
+    h = ak.build(view, run.params)
+    run.advance(0.5)
+    run.pause()
+    ak.draw(view, h, run.state, run.params, run.history)
+    icr, vel = h["marker"].position, np.asarray(h["vel"].points).copy()
+    p = run.params.replace(steer=math.radians(-25))  # no step: the lab draws the new params
+    ak.draw(view, h, run.state, p, run.history)
+    assert _marker(h["plot"].data)[0] == pytest.approx(-25.0)
+    assert h["marker"].position[1] < 0 < icr[1]  # C jumps to the right side
+    p = p.replace(speed=2.0)
+    ak.draw(view, h, run.state, p, run.history)
+    assert not np.allclose(np.asarray(h["vel"].points), vel)
+    p = p.replace(wheelbase=2.0)  # geometry: the marker's value follows
+    ak.draw(view, h, run.state, p, run.history)
+    assert _marker(h["plot"].data)[1] == pytest.approx(ak.readouts(run.state, p)["cot_diff"])
+
+
+def _go(seconds, **params):
+    run = LessonRun(L, params)
+    run.play()
+    run.advance(seconds)
+    return run
+
+
+def test_exercise_one_centre_needs_the_blend_found_and_a_rolling_run():
+    run = _go(1.0)  # defaults are already 100 %: nothing found yet
+    assert not run.check_exercise("one-centre").passed
+    run.set(ackermann=0.0)
+    run.advance(1.0)
+    v = run.check_exercise("one-centre")
+    assert not v.passed and "0.8000 m" in v.message  # parallel lines: one track apart
+    run.set(ackermann=100.0)
+    run.advance(1.0)
+    v = run.check_exercise("one-centre")
+    assert v.passed and "gap 0.0000 m" in v.message and "0.0000°" in v.message
+
+
+def test_exercise_parallel_scrub_is_measured_from_the_path():
+    v = _go(2.0, ackermann=0.0, steer=math.radians(30)).check_exercise("parallel-scrub")
+    ro = _ro(ackermann=0.0, steer=math.radians(30))  # the model's front-right slip, 5.52°
+    assert v.passed and f"{math.degrees(abs(ro['slip_fr'])):.2f}°" in v.message
+    v = _go(2.0, ackermann=0.0).check_exercise("parallel-scrub")
+    assert not v.passed and f"{math.degrees(abs(_ro(ackermann=0.0)['slip_fr'])):.2f}°" in v.message
+    assert "100 %" in _go(2.0, steer=math.radians(30)).check_exercise("parallel-scrub").message
+    assert not LessonRun(L, {"ackermann": 0.0}).check_exercise("parallel-scrub").passed
+
+
+def test_exercise_circle_fits_the_driven_path():
+    # R = l cot φ = 3 m needs φ = 21.8°; the slider gives 22°: R = 2.970 m
+    v = _go(6.0, steer=math.radians(22)).check_exercise("circle-3m")
+    assert v.passed and f"{1.2 / math.tan(math.radians(22)):.3f} m" in v.message
+    v = _go(6.0).check_exercise("circle-3m")  # 20°: 3.297 m
+    assert not v.passed and f"{1.2 / math.tan(math.radians(20)):.3f} m" in v.message
+    assert not _go(2.0, steer=math.radians(22)).check_exercise("circle-3m").passed  # < 90°
+
+
+@pytest.mark.parametrize("ack", [100.0, 40.0])
+def test_equation_has_the_correct_sign_and_numbers(ack):
+    l, d, deg = 1.7, 1.1, 28.0
+    p = _params(wheelbase=l, track=d, steer=math.radians(deg), ackermann=ack)
+    text = ak.equation(ak.initial(p), p)
+    assert text.startswith("cot φ_o − cot φ_i")  # not the slide's printed cot φ_i − cot φ_o
+    nums = [float(x) for x in re.findall(r"-?\d+\.\d+", text)]
+    phi, b = math.radians(deg), ack / 100.0
+    r = l / math.tan(phi)
+    fi = phi + b * (math.atan(l / (r - d / 2)) - phi)
+    fo = phi + b * (math.atan(l / (r + d / 2)) - phi)
+    want = [math.degrees(fo), math.degrees(fi), 1 / math.tan(fo), 1 / math.tan(fi)]
+    assert nums[:4] == pytest.approx(want, abs=0.006)
+    assert nums[4] == pytest.approx(1 / math.tan(fo) - 1 / math.tan(fi), abs=6e-4)
+    assert nums[-1] == pytest.approx(d / l, abs=6e-4)
+    assert ("= d / l" in text) == (ack == 100.0) and ("< d / l" in text) == (ack < 100.0)
+    straight = ak.equation(ak.initial(p), p.replace(steer=0.0))
+    assert "straight" in straight and f"{d / l:.3f}" in straight

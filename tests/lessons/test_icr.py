@@ -179,3 +179,99 @@ def test_view_hides_c_when_straight_and_shows_c_prime_when_detuned(fake_scene):
     # the marker sits at the ICR readout
     ro = icr.readouts(icr.initial(p2), p2)
     assert h["marker"].position[:2] == pytest.approx((ro["icr_x"], ro["icr_y"]), abs=1e-12)
+
+
+# --------------------------------------------------------------------------- lesson v2 contract
+def _played(seconds, **kw):
+    run = LessonRun(L)
+    if kw:
+        run.set(**kw)
+    run.play()
+    run.advance(seconds)
+    return run
+
+
+def test_circle_exercise_passes_at_two_metres_and_fails_at_the_default():
+    # l cot φ = 1.2 m · cot 31° = 1.997 m: half a circle at v = 1 m/s takes π R / v ≈ 6.3 s
+    good = _played(7.0, steer=math.radians(31)).check_exercise("circle-2m")
+    assert good.passed and f"{1.2 / math.tan(math.radians(31)):.2f} m" in good.message
+    bad = _played(12.0).check_exercise("circle-2m")  # R = 1.2 cot 20° = 3.30 m, 206° turned
+    assert not bad.passed and f"{1.2 / math.tan(math.radians(20)):.2f} m" in bad.message
+    short = _played(2.0, steer=math.radians(31)).check_exercise("circle-2m")
+    assert not short.passed and "57°" in short.message  # Ω t = v tan φ / l · 2 s = 57°
+
+
+def test_detune_exercise_is_judged_from_the_slip_history():
+    # the right contact moves at v (1 + d tan φ / 2l); the tread 15 % faster: slip 0.15 × that
+    v_r = 1.0 * (1 + 0.8 * math.tan(math.radians(20)) / 2.4)
+    good = _played(2.5, detune=15.0).check_exercise("detune-slip")
+    assert good.passed and f"{0.15 * v_r:.3f} m/s" in good.message and "2.5 s" in good.message
+    short = _played(1.0, detune=15.0).check_exercise("detune-slip")
+    assert not short.passed and "1.0 s" in short.message
+    assert not _played(3.0).check_exercise("detune-slip").passed  # no detune, no slip
+    assert not _played(3.0, vehicle="bicycle", detune=30.0).check_exercise("detune-slip").passed
+
+
+def test_no_icr_exercise():
+    good = _played(1.5, steer=0.0, speed=1.0).check_exercise("no-icr")
+    assert good.passed and "1.50 m" in good.message
+    bad = _played(3.0).check_exercise("no-icr")  # ψ̇ = v tan φ / l = 0.303 rad/s: 52.1° in 3 s
+    expect = math.degrees(3.0 * math.tan(math.radians(20)) / 1.2)
+    assert not bad.passed and f"{expect:.1f}°" in bad.message
+    assert not _played(0.5, steer=0.0).check_exercise("no-icr").passed  # 0.5 m only
+
+
+def test_exercises_do_not_raise_on_an_empty_run():
+    run = LessonRun(L)
+    for ex in L.exercises:
+        assert not run.check_exercise(ex.id).passed
+
+
+def test_equation_has_the_live_numbers():
+    p = _params(vehicle="tricycle", steer=math.radians(-27), wheelbase=1.65, speed=1.4, detune=12.0)
+    text = icr.equation(icr.initial(p), p)
+    r = 1.65 / math.tan(math.radians(-27))
+    assert "1.65 m · cot -27.0°" in text and f"= {r:.2f} m" in text
+    assert f"{1.4 / r:.3f} rad/s" in text
+    # right rear: contact at Ω (R + d/2), tread 12 % faster
+    v_r = (1.4 / r) * (r + 0.4)
+    assert f"{0.12 * v_r:.3f} m/s" in text and f"{v_r:.2f} m/s" in text
+    assert "∞" in icr.equation(icr.initial(p), p.replace(steer=0.0))
+
+
+def test_main_plot_is_the_wheel_speed_chart(fake_scene):
+    view = _fake_view(fake_scene)
+    h = icr.build(view, L.defaults())
+    assert L.main_plot == icr.MAIN_PLOT
+    phi, l, d, det = math.radians(-24), 1.45, 1.1, -18.0
+    p = _params(vehicle="tricycle", steer=phi, wheelbase=l, track=d, detune=det)
+    icr.draw(view, h, icr.initial(p), p, None)  # paused: the chart follows the sliders at once
+    x, left, right, front, dots, tread = (np.asarray(a) for a in h["plot"].data)
+    assert np.all(np.diff(x) >= 0) and x[[0, -1]] == pytest.approx([-60, 60])
+    # every row: the single-ICR contact speeds of slide 13 divided by v
+    k = d * np.tan(np.radians(x)) / (2 * l)
+    assert np.allclose(left, 1 - k) and np.allclose(right, 1 + k)
+    assert np.allclose(front, 1 / np.cos(np.radians(x)))
+    shown = dots > icr.OFF
+    assert np.allclose(x[shown], math.degrees(phi)) and shown.sum() == 3
+    k0 = d * math.tan(phi) / (2 * l)
+    assert sorted(dots[shown]) == pytest.approx(sorted([1 - k0, 1 + k0, 1 / math.cos(phi)]))
+    # the detuned tread: 18 % slower than the right wheel's single-ICR speed
+    assert tread[tread > icr.OFF] == pytest.approx([(1 + det / 100) * (1 + k0)])
+    ro = icr.readouts(icr.initial(p), p)
+    assert tread[tread > icr.OFF][0] * p.speed - (1 + k0) * p.speed == pytest.approx(
+        ro["slip_speed"]
+    )
+
+
+def test_paused_speed_change_moves_the_velocity_arrows(fake_scene):
+    view = _fake_view(fake_scene)
+    p = L.defaults()
+    h = icr.build(view, p)
+    state = icr.initial(p)
+    icr.draw(view, h, state, p, None)
+    before = np.array(h["vel"].points)
+    icr.draw(view, h, state, p.replace(speed=-0.6), None)  # same state: only the slider moved
+    after = np.array(h["vel"].points)
+    vec_b, vec_a = before[:, 1, :2] - before[:, 0, :2], after[:, 1, :2] - after[:, 0, :2]
+    assert np.allclose(vec_a, -0.6 * vec_b, atol=1e-6)  # arrows ∝ v, reversed

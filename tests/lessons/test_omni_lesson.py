@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -312,3 +313,144 @@ def test_the_condition_readout_is_the_unit_free_kappa() -> None:
     kappa, _ = unit_free_condition_number(wm)
     assert math.isclose(out["cond"], kappa, rel_tol=1e-9)
     assert not math.isclose(out["cond"], float(np.linalg.cond(wm)), rel_tol=1e-3)
+
+
+# --------------------------------------------------------------------------- lesson v2 contract
+def _played(seconds: float, **kw: object) -> LessonRun:
+    run = LessonRun(LESSON)
+    if kw:
+        run.set(**kw)
+    run.play()
+    run.advance(seconds)
+    return run
+
+
+def test_sideways_exercise_judges_heading_and_sideways_travel() -> None:
+    good = _played(2.0, u=0.0, v=0.3, w=0.0).check_exercise("sideways")
+    assert good.passed and "0.60 m sideways" in good.message  # ẏ t = 0.3 · 2
+    # the defaults turn at 20°/s: 40° in 2 s
+    bad = _played(2.0).check_exercise("sideways")
+    assert not bad.passed and "40.0°" in bad.message
+    diagonal = _played(2.0, u=0.3, v=0.3, w=0.0).check_exercise("sideways")
+    assert not diagonal.passed and "0.60 m forward" in diagonal.message
+    # after a spin the robot's own left is no longer world y: judged in its body frame
+    run = LessonRun(LESSON)
+    run.play()
+    run.apply_action("spin")
+    run.advance(2.0)  # ψ = 90°
+    run.set(u=0.0, v=-0.3, w=0.0)
+    run.advance(2.0)
+    verdict = run.check_exercise("sideways")
+    assert verdict.passed and "-0.60 m sideways" in verdict.message
+    assert run.state_dict()["x"] == pytest.approx(0.6)  # its right is world +x now
+
+
+def test_singular_exercise() -> None:
+    good = LessonRun(LESSON, {"L1": 0.3, "L2": 0.25, "L3": -0.55}).check_exercise(
+        "lose-invertibility"
+    )
+    assert good.passed and "0.00 m" in good.message and "rotation" in good.message
+    bad = LessonRun(LESSON, {"L3": -0.5}).check_exercise("lose-invertibility")
+    assert not bad.passed and "0.05 m" in bad.message  # 0.30 + 0.25 − 0.50
+    assert not LessonRun(LESSON, {"robot": "mecanum"}).check_exercise("lose-invertibility").passed
+
+
+def test_sliding_cannot_turn_exercise() -> None:
+    good = _played(2.5, sliding_only=True, w=math.radians(40)).check_exercise("sliding-cannot-turn")
+    assert good.passed and "0.000°" in good.message and "40°/s" in good.message
+    wheels = _played(2.5, w=math.radians(40)).check_exercise("sliding-cannot-turn")
+    assert not wheels.passed and "off" in wheels.message
+    short = _played(1.0, sliding_only=True).check_exercise("sliding-cannot-turn")
+    assert not short.passed and "1.0 s" in short.message
+
+
+def test_exercises_do_not_raise_on_an_empty_run() -> None:
+    run = LessonRun(LESSON)
+    for ex in LESSON.exercises:
+        assert not run.check_exercise(ex.id).passed
+
+
+def test_equation_row_and_determinant_have_the_live_numbers() -> None:
+    L1, L2, L3, r, alpha, u, vv, w = 0.42, -0.15, 0.28, 0.05, math.radians(60), 0.25, -0.12, 0.7
+    p = params(L1=L1, L2=L2, L3=L3, r=r, alpha=alpha, u=u, v=vv, w=w)
+    text = LESSON.equation(LESSON.initial(p), p)
+    # wheel 1 at (L1, 0), drive (0, 1), axle (1, 0): r θ̇ = c·d − cot α (c·a), c = (u, v + L1 ω)
+    td = (vv + L1 * w - u / math.tan(alpha)) / r
+    assert f"({vv:.3f} + {L1:.2f} m · {w:.3f} rad/s − {u:.3f} · {1 / math.tan(alpha):.3f})" in text
+    assert f"= {td:.2f} rad/s" in text
+    det = (math.sqrt(3) / 2) * (L1 + L2 + L3) / (r**3 * math.sin(alpha) ** 2)
+    assert f"= {det:.0f} 1/m²" in text and f"{L1 + L2 + L3:.2f} m" in text
+    mec = LESSON.equation(LESSON.initial(p), p.replace(robot="mecanum"))
+    # Modern Robotics (13.10), front-left: (u − v − (l + w) ω) / r, l + w = 0.45 m
+    assert f"= {(u - vv - 0.45 * w) / r:.2f} rad/s" in mec
+
+
+def test_main_plot_is_kappa_against_L3_with_the_present_L3(fake_scene) -> None:
+    from wmr_lab.view.context import ViewContext
+
+    rec = fake_scene()
+    view = ViewContext(scene=rec, gui=rec, client=rec)
+    h = lesson.build(view, LESSON.defaults())
+    assert LESSON.main_plot == lesson.MAIN_PLOT
+    p = params(L1=0.2, L2=0.15, L3=0.1, alpha=math.radians(75))
+    lesson.draw(view, h, LESSON.initial(p), p, None)  # paused: the chart follows the sliders
+    l3, kappa, warn, dot = (np.asarray(a) for a in h["plot"].data)
+    assert np.all(np.diff(l3) >= 0) and np.all(warn == lesson.COND_WARN)
+    # κ = cond of [R] with its ψ̇ column scaled by 1/L_c (L_c: RMS of the ψ̇ column over RMS of
+    # the rows' translational part), [R] built here from per-wheel no slip (cross products)
+    for c, k in zip(l3[::10], kappa[::10], strict=True):
+        pos, d, free = three_wheel((0.2, 0.15, float(c)), math.radians(75))
+        rows = []
+        for pi, di, fi in zip(pos, d, free, strict=True):  # θ̇ r = (c × f)/(d × f), c = body
+            m = [cross(np.array([1.0, 0.0]), fi), cross(np.array([0.0, 1.0]), fi)]
+            m.append(cross(np.array([-pi[1], pi[0]]), fi))
+            rows.append(np.array(m) / cross(di, fi) / 0.06)
+        wm = np.array(rows)
+        lc = np.sqrt(np.mean(wm[:, 2] ** 2)) / np.sqrt(np.mean(np.sum(wm[:, :2] ** 2, axis=1)))
+        s = np.linalg.svd(wm * [1, 1, 1 / lc], compute_uv=False)
+        assert k == pytest.approx(min(s[0] / s[-1], 2 * lesson.K_TOP))
+    # the spike: at L3 = −(L1 + L2) = −0.35 m the matrix is singular (κ off the chart)
+    assert kappa[np.argmin(np.abs(l3 + 0.35))] > lesson.K_TOP
+    shown = dot > 0
+    assert shown.sum() == 1 and l3[shown][0] == pytest.approx(0.1)
+    assert dot[shown][0] == pytest.approx(LESSON.readouts(LESSON.initial(p), p)["cond"])
+
+
+def test_paused_command_change_moves_the_arrow_and_the_predicted_path(fake_scene) -> None:
+    from wmr_lab.view.context import ViewContext
+
+    rec = fake_scene()
+    view = ViewContext(scene=rec, gui=rec, client=rec)
+    p = LESSON.defaults()
+    h = lesson.build(view, p)
+    s = LESSON.initial(p)
+    lesson.draw(view, h, s, p, None)
+    p2 = p.replace(u=0.0, v=0.25, w=0.0)  # paused: same state, new command
+    lesson.draw(view, h, s, p2, None)
+    cmd = np.asarray(h["cmd"].points)
+    assert cmd[0, 1, :2] - cmd[0, 0, :2] == pytest.approx([0.0, 0.25 * lesson.VEL_SCALE])
+    path = np.asarray(h["predicted"].points)[:, :, :2].reshape(-1, 2)
+    # straight to the left for PREDICT_SECONDS: x = 0, y up to 0.25 · 3 s
+    assert np.allclose(path[:, 0], 0.0, atol=1e-12)
+    assert path[:, 1].max() == pytest.approx(0.25 * lesson.PREDICT_SECONDS)
+
+
+def test_framing_robot_is_followed_the_close_up_is_small_and_labels_apart(fake_scene) -> None:
+    from wmr_lab.view.context import ViewContext
+
+    assert LESSON.follow == "/robot"
+    rec = fake_scene()
+    view = ViewContext(scene=rec, gui=rec, client=rec)
+    run = LessonRun(LESSON, {"L1": 0.1, "L2": 0.05, "L3": 0.12})
+    h = lesson.build(view, run.params)
+    run.advance(6.0)  # far from the start: the robot is drawn where it is (no floor tile)
+    lesson.draw(view, h, run.state, run.params, run.history)
+    x, y = run.state[:2]
+    assert h["robot"].position[:2] == pytest.approx([x, y])
+    cx, cy, _ = h["closeup"].position  # the close-up goes with the robot
+    assert math.hypot(cx - x, cy - y) == pytest.approx(math.hypot(*lesson.CLOSE_OFFSET))
+    assert lesson.CLOSE_R <= 0.2  # at most 3.3 × the drawn wheel's radius
+    labels = np.array([h[f"bar_label_{i}"].position for i in range(3)])
+    gaps = [np.linalg.norm(labels[i, :2] - labels[j, :2]) for i, j in ((0, 1), (1, 2), (0, 2))]
+    # wheels only 0.09-0.21 m apart: the labels are pushed out to at least 0.3 m apart
+    assert min(gaps) > 0.3

@@ -182,8 +182,8 @@ def test_readouts_finite(v, w, tx, ty, tphi, duration):
         L, {"v": v, "omega": w, "target_x": tx, "target_y": ty, "target_phi": tphi}, duration
     )
     for name, values in traj.readouts.items():
-        if name == "status":
-            continue
+        if name == "status" or (name == "radius" and abs(w) <= 1e-9):
+            continue  # no turning radius when ω = 0 (a straight line): "none"
         assert np.all(np.isfinite(values)), name
 
 
@@ -201,5 +201,125 @@ def test_build_and_draw_only_touch_handles():
     n_calls = len(view.scene.method_calls)
     rd.draw(view, h, run.state, run.params, hist)
     assert len(view.scene.method_calls) == n_calls, "draw must not create nodes"
-    x, r = h["plot"].data
-    assert len(x) == len(r) >= 2 and np.all(np.isfinite(r))
+    x, along, across = h["plot"].data
+    assert len(x) == len(along) == len(across) >= 2 and np.all(np.isfinite(across))
+
+
+# --------------------------------------------------------------------------- lesson v2 contract
+def _played(seconds, **kw):
+    run = LessonRun(L)
+    if kw:
+        run.set(**kw)
+    run.play()
+    run.advance(seconds)
+    return run
+
+
+def test_full_circle_exercise():
+    # v/ω = 2 m; a full turn takes 2π/ω = 12.57 s
+    good = _played(13.0, v=1.0, omega=0.5).check_exercise("full-circle")
+    assert good.passed and "radius 2.00 m" in good.message
+    wrong = _played(13.0, v=0.9, omega=0.5).check_exercise("full-circle")  # v/ω = 1.8 m
+    assert not wrong.passed and "radius 1.80 m" in wrong.message
+    short = _played(6.0, v=1.0, omega=0.5).check_exercise("full-circle")  # ω t = 3 rad = 172°
+    assert not short.passed and f"{math.degrees(3.0):.0f}°" in short.message
+
+
+def test_spin_exercise():
+    good = _played(7.0, v=0.0, omega=1.0).check_exercise("spin-on-the-spot")
+    assert good.passed and f"{math.degrees(7.0):.0f}°" in good.message
+    moved = _played(3.0).check_exercise("spin-on-the-spot")  # defaults: v = 0.6 m/s, ω = 0.4
+    chord = 2 * (0.6 / 0.4) * math.sin(0.4 * 3.0 / 2)  # straight-line distance along the arc
+    assert not moved.passed and f"{chord:.3f} m" in moved.message
+
+
+def test_park_by_hand_exercise():
+    # target (2.0, 1.2, 0°): turn to face it, roll straight to it, turn back; each leg of whole
+    # steps at a rate that fits (independent of the lesson's planner)
+    run = LessonRun(L)
+    run.play()
+    aim, dist = math.atan2(1.2, 2.0), math.hypot(2.0, 1.2)
+    for v_, w_, amount, rate in ((0.0, 1, aim, 0.5), (1, 0.0, dist, 0.5), (0.0, -1, aim, 0.5)):
+        n = math.ceil(amount / rate / L.dt)
+        u = amount / (n * L.dt)
+        run.set(v=v_ * u, omega=w_ * u)
+        run.advance(n * L.dt)
+    run.set(v=0.0, omega=0.0)
+    good = run.check_exercise("park-by-hand")
+    assert good.passed and f"{dist:.2f} m from the start" in good.message
+    assert not _played(3.0).check_exercise("park-by-hand").passed
+    scripted = LessonRun(L)  # the scripted button parks, but that is not by hand
+    scripted.apply_action("park")
+    scripted.play()
+    scripted.advance(8.0)
+    assert scripted.readouts()["status"] == "parked!"
+    verdict = scripted.check_exercise("park-by-hand")
+    assert not verdict.passed and "scripted" in verdict.message
+
+
+def test_exercises_do_not_raise_on_an_empty_run():
+    run = LessonRun(L)
+    for ex in L.exercises:
+        assert not run.check_exercise(ex.id).passed
+
+
+def test_turning_radius_readout():
+    assert rd.readouts(rd.initial(L.defaults()), _params(v=1.2, omega=-0.4))["radius"] == (
+        pytest.approx(-3.0)
+    )
+    assert rd.readouts(rd.initial(L.defaults()), _params(omega=0.0))["radius"] is None
+
+
+def test_equation_has_the_numbers_of_the_last_step():
+    # closed form: after t = k dt at constant v, ω the last step went from φ₀ = ω(t − dt) to
+    # φ₁ = ω t; its chord velocity is (v/ω)(sin φ₁ − sin φ₀, cos φ₀ − cos φ₁)/dt
+    v_, w_, dt = 0.8, 0.5, L.dt
+    run = LessonRun(L, {"v": v_, "omega": w_})
+    run.advance(1.3)
+    t = run.t
+    p0, p1 = w_ * (t - dt), w_ * t
+    vx = (v_ / w_) * (math.sin(p1) - math.sin(p0)) / dt
+    vy = (v_ / w_) * (math.cos(p0) - math.cos(p1)) / dt
+    text = rd.equation(run.state, run.params)
+    mid = math.degrees(0.5 * (p0 + p1))
+    assert f"{vx:.3f} m/s · sin {mid:.1f}°" in text and f"{vy:.3f} m/s · cos {mid:.1f}°" in text
+    assert "= 0.000 m/s" in text
+    along = math.hypot(vx, vy)  # the chord is along the mid-step heading
+    assert f"0.30 m · {along / 0.3:.3f} rad/s = {along:.3f} m/s" in text
+
+
+def test_main_plot_splits_the_velocity_along_and_across_the_heading():
+    view = mock.MagicMock()
+    h = rd.build(view, L.defaults())
+    assert L.main_plot == rd.MAIN_PLOT
+    run = LessonRun(L, {"v": -0.7, "omega": 1.1}, record_dt=1 / 30)
+    run.advance(2.0)
+    rd.draw(view, h, run.state, run.params, run.history)
+    t, along, across = h["plot"].data
+    # rolling backwards at 0.7 m/s: the chord speed 2 |v/ω| sin(ω dt/2)/dt, signed, along φ
+    chord = 2 * (0.7 / 1.1) * math.sin(1.1 * L.dt / 2) / L.dt
+    assert along[-1] == pytest.approx(-chord, rel=1e-9)
+    assert np.max(np.abs(across)) < 1e-12
+
+
+def test_paused_slider_change_shows_the_command_and_the_path(fake_scene):
+    from wmr_lab.view.context import ViewContext
+
+    rec = fake_scene()
+    view = ViewContext(scene=rec, gui=rec, client=rec)
+    p = L.defaults()
+    h = rd.build(view, p)
+    s = rd.initial(p)
+    rd.draw(view, h, s, p, None)
+    p2 = p.replace(v=1.2, omega=0.6)  # paused: the state is the same, only the sliders moved
+    rd.draw(view, h, s, p2, None)
+    arrow = np.asarray(h["command"].points)
+    assert arrow[0, 1, :2] - arrow[0, 0, :2] == pytest.approx([1.2 * rd.ARROW_SCALE, 0.0])
+    path = np.asarray(h["predicted"].points)[:, :, :2].reshape(-1, 2)
+    # the predicted path (body frame) is the circle of radius v/ω = 2 m about (0, 2)
+    assert np.allclose(np.hypot(path[:, 0], path[:, 1] - 2.0), 2.0, atol=1e-9)
+    assert path[:, 0].max() > 1.9  # it spans a full 5 s (ω t = 3 rad), beyond the quarter turn
+    s2 = s.copy()
+    s2[rd.STATE["mode"]] = 1.0  # the scripted manoeuvre ignores the sliders: no prediction
+    rd.draw(view, h, s2, p2, None)
+    assert h["predicted"].visible is False and h["command"].visible is False

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 from unittest import mock
 
 import numpy as np
@@ -225,3 +227,144 @@ def test_build_and_draw_only_touch_handles():
     assert np.min(y) < 0.0
     x, y0, y1 = h["whole"].data
     assert len(x) == len(y0) == len(y1) >= 2
+
+
+# --- no side slip (audit item 14), exercises, equation, view while paused -------------------
+NO_SLIP = next(c for c in L.checks if c.name == "wheels roll without side slip")
+
+
+def _flipped_hitch_term(monkeypatch):
+    """The trailer heading rate with the hitch term's sign flipped, (v sin θ + a ψ̇₀ cos θ)/L_t:
+    a must-fail model (in trailer_step a enters only that term)."""
+    real = kin.trailer_step
+
+    def step(state, v, phi, p, dt):
+        return real(
+            state, v, phi, kin.TrailerParams(p.wheelbase, -p.hitch_offset, p.trailer_length), dt
+        )
+
+    monkeypatch.setattr(kin, "trailer_step", step)
+
+
+def test_no_slip_check_passes_and_measures_discretisation_error_only():
+    from wmr_lab.lab.checks import run_check
+
+    row = run_check(L, NO_SLIP)
+    assert row.passed, row.measured
+    # central differences of a smooth path at 0.01 s: errors ~ dt² |P'''| / 6, far below 1 mm/s
+    traj = run_lesson(L, NO_SLIP.params, NO_SLIP.duration)
+    assert max(tr._side_speeds(traj)) < 1e-4
+
+
+def test_no_slip_check_fails_with_the_hitch_term_sign_flipped(monkeypatch):
+    from wmr_lab.lab.checks import run_check
+
+    _flipped_hitch_term(monkeypatch)
+    # the old check still passes on the wrong model: it compares the run with its own prediction
+    wrong_way = next(c for c in L.checks if c.name == "wrong way first")
+    params = {**wrong_way.params, "step_time": 0.6}  # other values: no cached prediction
+    assert run_check(L, dataclasses.replace(wrong_way, params=params)).passed
+    row = run_check(L, dataclasses.replace(NO_SLIP, params={**NO_SLIP.params, "step_time": 0.6}))
+    assert not row.passed
+    traj = run_lesson(L, {**NO_SLIP.params, "step_time": 0.6}, NO_SLIP.duration)
+    tractor, trailer = tr._side_speeds(traj)
+    assert tractor < 1e-4 < 0.1 < trailer  # the tractor is still right; the trailer skids
+
+
+def _run(seconds, **params):
+    run = LessonRun(L, params)
+    run.play()
+    run.advance(seconds)
+    return run
+
+
+def test_exercise_deep_dip():
+    v = _run(4.0).check_exercise("deep-dip")  # defaults: 3.4 cm (kinematics.trailer_wrong_way)
+    pred = kin.trailer_wrong_way(2.0, math.radians(25), kin.TrailerParams(3.0, 1.2, 4.0))
+    assert not v.passed and f"{pred.size * 100:.1f} cm" in v.message
+    v = _run(4.0, hitch_offset=1.5, steer=math.radians(40)).check_exercise("deep-dip")
+    pred = kin.trailer_wrong_way(2.0, math.radians(40), kin.TrailerParams(3.0, 1.5, 4.0))
+    assert v.passed and f"{pred.size * 100:.1f} cm" in v.message and pred.size > 0.05
+    # the dip is a matter of distance, not time: at half the speed it is the same
+    slow = _run(8.0, hitch_offset=1.5, steer=math.radians(40), speed=1.0)
+    assert slow.check_exercise("deep-dip").message == v.message
+    assert not LessonRun(L).check_exercise("deep-dip").passed  # an empty run never raises
+
+
+def test_exercise_no_dip():
+    v = _run(4.0, hitch_offset=-0.5).check_exercise("no-dip")
+    assert v.passed and "a = -0.50 m" in v.message
+    v = _run(4.0).check_exercise("no-dip")  # a = 1.2 m behind the axle: a 3.4 cm dip
+    pred = kin.trailer_wrong_way(2.0, math.radians(25), kin.TrailerParams(3.0, 1.2, 4.0))
+    assert not v.passed and "a = 1.20 m" in v.message and f"{pred.size * 100:.1f} cm" in v.message
+    v = _run(0.5, hitch_offset=0.0).check_exercise("no-dip")  # the steering starts at 1 s
+    assert not v.passed and "not steered" in v.message
+
+
+def test_exercise_jackknife_judges_the_reversing_part_of_the_run():
+    run = _run(8.0, speed=-1.0)
+    v = run.check_exercise("jackknife")
+    theta = np.abs(tr._hitch_angles(run.trajectory()))
+    assert v.passed and f"{math.degrees(theta.max()):.0f}°" in v.message
+    v = _run(2.0, speed=-1.0).check_exercise("jackknife")
+    assert not v.passed and "reversing" in v.message
+    # forward driving never counts, however large the hitch angle (steady turn here ~ 37°)
+    assert "not reversed" in _run(8.0).check_exercise("jackknife").message
+
+
+def test_equation_numbers_match_the_run():
+    # 2 s into a 30° step: θ ≠ 0; the rates in the line against finite differences of the run
+    run = _run(3.0, steer=math.radians(30), hitch_offset=0.8)
+    text = tr.equation(run.state, run.params)
+    nums = [float(x) for x in re.findall(r"-?\d+\.\d+(?= rad/s)", text)]
+    traj = run.trajectory()
+    h = traj.t[-1] - traj.t[-2]
+    yaw0 = (traj.state("psi0")[-1] - traj.state("psi0")[-2]) / h
+    psi1 = traj.state("psi1")
+    rate1 = (psi1[-3] - 4 * psi1[-2] + 3 * psi1[-1]) / (2 * h)  # one-sided, 2nd order
+    assert nums[0] == pytest.approx(yaw0, abs=2e-3)
+    assert nums[1] == pytest.approx(rate1, abs=2e-3)
+    assert abs(rate1) > 0.01 and "sin 0.0°" not in text
+
+
+def test_paused_changes_move_the_predicted_path_at_once_and_it_is_the_run_ahead(fake_scene):
+    from wmr_lab.view.context import ViewContext
+
+    rec = fake_scene()
+    view = ViewContext(scene=rec, gui=rec, client=rec)
+    run = LessonRun(L, {"step_time": 0.0})
+    h = tr.build(view, run.params)
+    run.advance(1.0)
+    run.pause()
+    tr.draw(view, h, run.state, run.params, run.history)
+    before = np.asarray(h["pred"][1].points).copy()
+    for change in ({"steer": math.radians(-10)}, {"speed": -1.0}, {"hitch_offset": 0.2}):
+        p = run.params.replace(**change)  # paused: the lab draws the new params at once
+        tr.draw(view, h, run.state, p, run.history)
+        assert not np.allclose(np.asarray(h["pred"][1].points), before), change
+    # the prediction (0.1 s steps) is where the run then goes (0.01 s steps), within 1 mm
+    tr.draw(view, h, run.state, run.params, run.history)
+    end = np.asarray(h["pred"][1].points)[-1, 1, :2]
+    run.advance(tr.PREDICT_S)
+    assert np.linalg.norm(end - run.state[tr.STATE["axle"]]) < 1e-3
+
+
+def test_icr_labels_merge_when_the_centres_meet(fake_scene):
+    from wmr_lab.view.context import ViewContext
+
+    rec = fake_scene()
+    view = ViewContext(scene=rec, gui=rec, client=rec)
+    run = LessonRun(L, {"step_time": 0.0})
+    h = tr.build(view, run.params)
+    run.advance(0.05)  # the turn has just begun: C₁ is far from C₀
+    tr.draw(view, h, run.state, run.params, run.history)
+    assert h["c1"].label.visible and h["c0"].label.text == "C₀ tractor"
+    run.advance(40.0)  # steady turn: both bodies turn about one point
+    tr.draw(view, h, run.state, run.params, run.history)
+    c0, c1 = tr.icrs(run.state, run.params, run.params.steer)
+    assert math.dist(c0, c1) < 1e-3
+    assert h["c1"].label.visible is False and h["c0"].label.text == "C₀ ≈ C₁"
+    # the whole-run chart covers the whole run, 0 … 40 s, not a stale window
+    x, y0, _ = h["whole"].data
+    assert x[0] == 0.0 and x[-1] == pytest.approx(run.t)
+    assert y0[-1] == pytest.approx(run.state[tr.STATE["y0"]])

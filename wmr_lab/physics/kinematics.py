@@ -15,7 +15,7 @@ Bad arguments raise ``ValueError`` naming the argument and the reason.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -827,8 +827,11 @@ def trailer_step(
     (psi0 is known in closed form inside the step).  Returns the new (x0, y0, psi0, psi1).
     """
     x0, y0, psi0, psi1 = _check_trailer(state, v, phi)
-    dt = _nonnegative("dt", dt)
-    v = float(v)
+    return _trailer_step(x0, y0, psi0, psi1, float(v), phi, params, _nonnegative("dt", dt))
+
+
+def _trailer_step(x0, y0, psi0, psi1, v, phi, params, dt) -> tuple[float, float, float, float]:
+    """:func:`trailer_step` on values already checked (a loop checks once)."""
     a, lt = params.hitch_offset, params.trailer_length
     yaw0 = v * math.tan(phi) / params.wheelbase
     x_new, y_new, psi0_new = _arc(x0, y0, psi0, v, yaw0, dt)
@@ -869,6 +872,33 @@ def hitch_angle(state: Sequence[float]) -> float:
     left of the trailer)."""
     th = _finite("psi0", state[2]) - _finite("psi1", state[3])
     return math.atan2(math.sin(th), math.cos(th))
+
+
+def trailer_path(
+    state: Sequence[float],
+    v: float,
+    steer: Callable[[float], float],
+    params: TrailerParams,
+    dt: float,
+    n: int,
+    max_hitch: float = math.pi / 2,
+) -> np.ndarray:
+    """Where the rig goes: up to ``n`` steps of :func:`trailer_step` from ``state`` at speed v
+    with the steering ``steer(s)`` (s = time since now [s], held over each step), stopping
+    before |theta1| reaches ``max_hitch`` (the trailer would hit the tractor).  Returns rows
+    (x0, y0, x1, y1): the tractor's rear-axle midpoint and the trailer axle
+    P1 = P0 - a e0 - L_t e1 (:func:`trailer_axle_position`), the first row for ``state``."""
+    rows = [_check_trailer(state, v, steer(0.0))]
+    v, dt = float(v), _positive("dt", dt)
+    for k in range(n):
+        new = _trailer_step(*rows[-1], v, _steer("phi", steer(k * dt)), params, dt)
+        if abs(math.remainder(new[2] - new[3], 2.0 * math.pi)) >= max_hitch:
+            break
+        rows.append(new)
+    x0, y0, psi0, psi1 = np.array(rows).T
+    a, lt = params.hitch_offset, params.trailer_length
+    x1 = x0 - a * np.cos(psi0) - lt * np.cos(psi1)
+    return np.column_stack([x0, y0, x1, y0 - a * np.sin(psi0) - lt * np.sin(psi1)])
 
 
 @dataclass(frozen=True)

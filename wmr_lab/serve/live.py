@@ -244,7 +244,7 @@ class Session:
                 main_plot=lesson.main_plot,
                 main_box=main_box,
             )
-            v.add_ground(client.scene)
+            self.ground = v.add_ground(self.view.scene)
             self.handles = (
                 lesson.build(self.view, self.run.params) if lesson.build is not None else None
             )
@@ -518,10 +518,13 @@ class Session:
 
     def _follow(self, now: float) -> None:
         """Keep the lesson's followed node centred, unless the student chose the free camera."""
-        if self.free_camera.value or self.lesson.follow is None:
+        if self.lesson.follow is None:
             return
         target = self.view.scene.world_position(self.lesson.follow)
         if target is None:
+            return
+        v.recentre_ground(self.ground, target)  # the floor stays under a robot that drives far
+        if self.free_camera.value:
             return
         if not self._camera_started:
             self._camera_started = True
@@ -577,7 +580,7 @@ class Session:
             self.readout_md.content = text
 
 
-MAIN_PANEL_HEIGHT = 330  # px: the main plot's panel, above the controls
+MAIN_PANEL_HEIGHT = 390  # px: the main plot's panel, above the controls
 
 
 def _main_plot_panel(gui: Any, lesson: Lesson) -> Any:
@@ -652,7 +655,7 @@ class ClassView:
             main_plot=lesson.main_plot,
             main_box=main_box,
         )
-        v.add_ground(server.scene)
+        self.ground = v.add_ground(self.view.scene)
         run = self.cs.run
         self.handles = lesson.build(self.view, run.params) if lesson.build is not None else None
         self.equation_md = _add_equation(gui, main_box)
@@ -698,6 +701,7 @@ class ClassView:
         target = self.view.scene.world_position(self.lesson.follow) if self.lesson.follow else None
         if target is None:
             return
+        v.recentre_ground(self.ground, target)
         clients = self.server.get_clients()
         for gone in set(self.cameras) - set(clients):
             del self.cameras[gone]

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 
 class Plot:
@@ -99,7 +99,8 @@ class ViewContext:
         ser = [up.Series(label=x_label)]
         for label, rgb, *more in series:
             options: dict[str, Any] = {"width": 2, **(more[0] if more else {})}
-            ser.append(up.Series(label=label, stroke=f"rgb({rgb[0]},{rgb[1]},{rgb[2]})", **options))
+            options.update(label=label, stroke=f"rgb({rgb[0]},{rgb[1]},{rgb[2]})")
+            ser.append(cast(up.Series, options))  # a TypedDict: the options are its keys
         scales: dict[str, Any] = {"x": up.Scale(time=False, auto=x_range is None)}
         if x_range is not None:
             scales["x"] = up.Scale(time=False, auto=False, range=x_range)

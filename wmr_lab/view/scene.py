@@ -227,19 +227,50 @@ class Wheel:
         self.frame.wxyz = quat_mul(quat_yaw(steer), quat_axis("y", roll))
 
 
+GROUND_SECTION = 5.0  # m: the ground's darker lines; it is re-centred in steps of this
+
+
+def ground_segments(size: float, spacing: float, skip: float | None = None) -> np.ndarray:
+    """Grid lines in the XY plane, ``spacing`` apart over a ``size`` square centred on the
+    origin, as (N, 2, 3) segments (lines on multiples of ``skip`` left out)."""
+    half = size / 2
+    ticks = np.arange(-half, half + 1e-9, spacing)
+    if skip is not None:
+        ticks = ticks[np.abs(np.round(ticks / skip) * skip - ticks) > 1e-9]
+    n = len(ticks)
+    seg = np.zeros((2 * n, 2, 3))
+    seg[:n, :, 0] = ticks[:, None]
+    seg[:n, 0, 1], seg[:n, 1, 1] = -half, half
+    seg[n:, :, 1] = ticks[:, None]
+    seg[n:, 0, 0], seg[n:, 1, 0] = -half, half
+    return seg
+
+
 def add_ground(scene: Any, size: float = 40.0) -> Any:
-    """Ground grid (1 m cells) in the XY plane."""
-    return scene.add_grid(
-        "/ground",
-        width=size,
-        height=size,
-        cell_size=1.0,
-        plane="xy",
-        cell_color=(200, 200, 200),
-        section_color=(140, 140, 150),
-        section_size=5.0,
-        position=(0.0, 0.0, -0.001),
+    """Ground grid in the XY plane: 1 m cells, darker lines every ``GROUND_SECTION`` m.
+
+    Drawn as thin screen-space lines, not viser's grid: that is a shader evaluated at every pixel
+    of the plane, and with the camera close to the ground it covered the whole canvas (under
+    software WebGL the page drew 11 frames/s with it and 42 without). The grid is periodic, so
+    moving it by whole sections (:func:`recentre_ground`) under a robot that drives far keeps
+    the floor under it without any visible jump.
+    """
+    frame = scene.add_frame("/ground", show_axes=False, position=(0.0, 0.0, -0.001))
+    minor = ground_segments(size, 1.0, skip=GROUND_SECTION)
+    major = ground_segments(size, GROUND_SECTION)
+    scene.add_line_segments(
+        "/ground/cells", minor, colors=(196, 196, 202), thickness=1.0, thickness_units="screen"
     )
+    scene.add_line_segments(
+        "/ground/sections", major, colors=(135, 135, 148), thickness=1.5, thickness_units="screen"
+    )
+    return frame
+
+
+def recentre_ground(ground: Any, target: Sequence[float] | np.ndarray) -> None:
+    """Move the ground by whole sections so that it stays under ``target`` (the robot)."""
+    x, y = (round(float(c) / GROUND_SECTION) * GROUND_SECTION for c in target[:2])
+    ground.position = (x, y, -0.001)
 
 
 def add_wheel(
