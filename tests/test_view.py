@@ -295,11 +295,12 @@ def test_a_parameter_change_greys_the_trail_so_far_and_keeps_the_new_part_colour
     h.note_params(0.0, params)
     record(h, path, 40)
     trail.update(h, h.states)
-    assert all(getattr(n, "colors", v.TRAIL) == v.TRAIL for n in trail.chunks)
+    assert all(tuple(getattr(n, "colors", v.TRAIL)) == v.TRAIL for n in trail.chunks)
     h.note_params(40.0, params.replace(steer=0.3))  # the student moves a slider mid-run
     record(h, path, 30)
     trail.update(h, h.states)
-    grey = [n for n in trail.chunks if getattr(n, "colors", None) == v.OLD_TRAIL]
+    grey = [n for n in trail.chunks if tuple(getattr(n, "colors", ())) == v.OLD_TRAIL]
+    assert all(np.asarray(n.colors).dtype == np.uint8 for n in grey)  # as viser takes colours
     old = {tuple(np.float32(p)) for p in path[:40]}
     grey_pts = {tuple(p) for n in grey for p in np.asarray(n.points)[:, :, :2].reshape(-1, 2)}
     assert grey and grey_pts <= old | {tuple(np.float32(path[39]))}
@@ -311,7 +312,7 @@ def test_a_parameter_change_greys_the_trail_so_far_and_keeps_the_new_part_colour
     h2 = History(400, 2, ())
     record(h2, path, 5)
     trail.update(h2, h2.states)
-    assert all(getattr(n, "colors", v.TRAIL) == v.TRAIL for n in trail.chunks)
+    assert all(tuple(getattr(n, "colors", v.TRAIL)) == v.TRAIL for n in trail.chunks)
 
 
 def test_world_position_composes_the_parents_poses():
@@ -328,3 +329,26 @@ def test_world_position_composes_the_parents_poses():
     assert np.allclose(scene.world_position("/robot/mast"), (2.0, -0.5, 0.3))
     assert np.allclose(scene.world_position("/robot"), (2.0, -1.0, 0.0))
     assert scene.world_position("/nothing") is None
+
+
+def test_trail_greying_goes_through_real_viser_handles():
+    """The colours a trail assigns are ones viser accepts (it casts them as uint8 arrays)."""
+    import viser
+
+    from wmr_lab.lab import registry
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        trail = v.add_trail(v.QuietScene(server.scene), "/t", chunks=4, chunk=8)
+        params = registry.get("icr").defaults()
+        h = History(100, 2, ())
+        h.note_params(0.0, params)
+        path = np.column_stack([np.linspace(0, 1, 100), np.zeros(100)])
+        record(h, path, 20)
+        trail.update(h, h.states)
+        h.note_params(20.0, params.replace(speed=0.5))
+        record(h, path, 10)
+        trail.update(h, h.states)  # raised inside viser before the colours were arrays
+        assert any(tuple(c.colors) == v.OLD_TRAIL for c in trail.chunks)
+    finally:
+        server.stop()

@@ -15,6 +15,7 @@ Headless use (scripts, notebooks, tests)::
     run = wmr_lab.open_lesson("icr", steer=0.3)   # radians
     run.advance(2.0)                              # simulated seconds
     run.readouts(), run.trajectory(), run.to_csv(), run.to_json()
+    run.to_html(), run.show()                     # the run as one HTML file; inline in Jupyter
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ def open_lesson(lesson_id: str, **params: Any):
     and its allowed range. Angles are radians.
     """
     from wmr_lab.lab.runner import LessonRun
+    from wmr_lab.view import export  # noqa: F401  (gives runs their to_html() and show())
 
     return LessonRun(lesson_id, params or None)
 

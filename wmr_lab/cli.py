@@ -16,6 +16,7 @@ import sys
 import time
 import traceback
 from pathlib import Path
+from typing import Any
 
 from wmr_lab.physics.errors import LabError
 
@@ -261,6 +262,83 @@ def demo(argv: list[str]) -> int:
     return 0
 
 
+def export(argv: list[str]) -> int:
+    """``wmr-lab export LESSON [--set NAME=VALUE ...] [--seconds S] [--out FILE.html]`` or
+    ``wmr-lab export --demo FILE [--out FILE.html]``: one self-contained HTML file of a run."""
+    from wmr_lab.lab import demo as demos
+    from wmr_lab.lab import registry
+    from wmr_lab.view import export as ex
+
+    parser = argparse.ArgumentParser(
+        prog="wmr-lab export",
+        description="Write one self-contained HTML file that replays a run (no server needed).",
+    )
+    parser.add_argument("lesson", nargs="?", default=None, help="a lesson id")
+    parser.add_argument("--demo", default=None, help="a demo file or name (the whole demo)")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE", help="a parameter (SI units)"
+    )
+    parser.add_argument(
+        "--seconds",
+        type=float,
+        default=20.0,
+        help=f"simulated seconds to record (default 20, at most {ex.MAX_SECONDS:g})",
+    )
+    parser.add_argument("--out", default=None, help="the HTML file (default LESSON.html)")
+    args = parser.parse_args(argv)
+    if (args.lesson is None) == (args.demo is None):
+        print("wmr-lab export: give a lesson id or --demo FILE (one of them)", file=sys.stderr)
+        return 2
+    if args.demo is not None:
+        reg = demos.registered()
+        module = reg[args.demo] if args.demo in reg else demos.load_file(args.demo)
+        out = Path(args.out or f"{Path(str(args.demo)).stem.replace('_', '-')}.html")
+        make = lambda: ex.export_demo(module)  # noqa: E731
+    else:
+        lesson = registry.get(args.lesson)  # an unknown id: the lab's own message
+        params: dict[str, Any] = {}
+        for item in args.set:
+            name, sep, value = item.partition("=")
+            if not sep:
+                print(f"wmr-lab export: --set wants NAME=VALUE; got {item!r}", file=sys.stderr)
+                return 2
+            params[name.strip()] = _cli_value(lesson.param(name.strip()).kind, value.strip())
+        lesson.validate(params)
+        if not (0 < args.seconds <= ex.MAX_SECONDS):
+            print(
+                f"wmr-lab export: --seconds must be in (0, {ex.MAX_SECONDS:g}]; got {args.seconds:g}",
+                file=sys.stderr,
+            )
+            return 2
+        out = Path(args.out or f"{lesson.id}.html")
+        make = lambda: ex.export_lesson(lesson.id, params, args.seconds)  # noqa: E731
+    if out.parent and not out.parent.exists():
+        print(f"wmr-lab export: cannot write {out}: no folder {out.parent}", file=sys.stderr)
+        return 2
+    started = time.perf_counter()
+    text = make()
+    try:
+        out.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        print(f"wmr-lab export: cannot write {out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    took = time.perf_counter() - started
+    print(f"wrote {out} ({len(text.encode()) / 1e6:.2f} MB, {took:.1f} s)")
+    return 0
+
+
+def _cli_value(kind: str, text: str) -> Any:
+    """A ``--set`` value as its parameter wants it (validation names the range)."""
+    if kind == "bool":
+        return text.lower() in ("1", "true", "yes", "on")
+    if kind == "choice":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        return text  # the parameter's validation says what it wants
+
+
 def bench(argv: list[str]) -> int:
     from wmr_lab.tools import bench as benchmark
 
@@ -273,6 +351,7 @@ COMMANDS = {
     "reproduce": reproduce,
     "demo": demo,
     "bench": bench,
+    "export": export,
 }
 
 

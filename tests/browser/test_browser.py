@@ -411,6 +411,15 @@ def lp(request: pytest.FixtureRequest, lab: tools.LabServer, context: Any) -> It
     prefetched = " (loaded in the background)" if lesson.id != IDS[0] else ""
     print(f"\n{lesson.id}: ready {ready:.1f} s after navigation{prefetched}")
     lp = LessonPage(lesson, opening.page, lab, opening.events, ready)
+
+    # these tests compare canvas captures: a camera gliding after the robot would move them,
+    # so the camera is freed once it has centred the robot (the tab's first frame)
+    def centred() -> bool:
+        proj = tools.project_node(lp.page, "/robot")
+        return proj is not None and abs(proj["ndc"][0]) < 0.2 and abs(proj["ndc"][1]) < 0.2
+
+    wait_for(centred, "the camera to centre the robot", detail=lambda: tools.project_node(lp.page))
+    lp.session.free_camera.value = True
     lp.click("Pause")
     wait_for(lambda: lp.session.run.playing is False, "the session to pause")
     k = IDS.index(lesson.id)
@@ -554,8 +563,10 @@ def test_arrow_keys_on_a_slider_step_it_and_leave_the_camera(lp: LessonPage) -> 
     was (viser's client also orbits on arrow keys: the lab's page script stops them at the
     slider). Paused, so nothing else moves."""
     page, lesson = lp.page, lp.lesson
+    set_checkbox(lp, "Free camera", False)  # as a student ticks it: nothing moves the camera
+    set_checkbox(lp, "Free camera", True)
     pause_and_reset(lp)
-    set_checkbox(lp, "Free camera", True)  # a student who orbits: nothing moves the camera
+    stable_canvas(page, "keys")
     p = next(p for p in lesson.params if p.kind == "float")
     thumb, _ = slider_parts(page, input_label(p))
     before_value = float(thumb.get_attribute("aria-valuenow"))
@@ -578,7 +589,6 @@ def test_arrow_keys_on_a_slider_step_it_and_leave_the_camera(lp: LessonPage) -> 
         ),
         "the session to take the stepped value",
     )
-    set_checkbox(lp, "Free camera", False)
 
 
 def set_checkbox(lp: LessonPage, label: str, value: bool) -> None:

@@ -15,19 +15,20 @@ Pure: no viser, no fastapi.
 from __future__ import annotations
 
 import csv
+import html
 import io
 import json
 import math
 import threading
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, NoReturn
 
 import numpy as np
 
 from wmr_lab.lab import registry
 from wmr_lab.lab.lesson import Exercise, Lesson, Params, ParamValue, Trajectory, Verdict
-from wmr_lab.physics.errors import ParamError, SimulationError
+from wmr_lab.physics.errors import LabError, ParamError, SimulationError
 
 __all__ = ["LIVE_RECORD_DT", "History", "LessonRun", "SimulationError", "run_lesson"]
 
@@ -110,6 +111,18 @@ class History:
 
     def timeline(self) -> tuple[tuple[float, Params], ...]:
         return tuple(self.param_changes)
+
+
+EXPORTERS: dict[str, Callable[..., str]] = {}
+"""The HTML exporter (``wmr_lab.view.export`` registers it; it lives a layer above the runs)."""
+
+
+def _exporter() -> Callable[..., str]:
+    if "html" not in EXPORTERS:
+        raise LabError(
+            "the HTML export is not loaded: import wmr_lab (or wmr_lab.view.export) first"
+        )
+    return EXPORTERS["html"]
 
 
 class LessonRun:
@@ -464,6 +477,24 @@ class LessonRun:
             ]
             w.writerow(row)
         return out.getvalue()
+
+    def to_html(self, seconds: float = 60.0) -> str:
+        """This run's last ``seconds`` (≤ 60) as one self-contained HTML page that replays it
+        (viser's player, the parameters, the main plot, the CSV): like :meth:`to_csv`."""
+        return _exporter()(self, seconds)
+
+    def show(self, seconds: float = 60.0, height: int = 500) -> Any:
+        """Display the recorded run inline in a Jupyter notebook (an iframe of :meth:`to_html`);
+        returns the IPython object, or the page's text outside a notebook."""
+        page = self.to_html(seconds)
+        try:
+            from IPython.display import HTML
+        except ImportError:
+            return page
+        src = html.escape(page, quote=True)
+        return HTML(
+            f'<iframe srcdoc="{src}" style="width:100%;height:{height}px;border:0"></iframe>'
+        )
 
     def to_json(self) -> str:
         traj = self.trajectory()

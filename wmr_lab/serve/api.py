@@ -255,6 +255,20 @@ def make_router(
             return PlainTextResponse(run.to_csv(), media_type="text/csv")
         return Response(run.to_json(), media_type="application/json")
 
+    @router.get("/lessons/{lesson_id}/export")
+    def export(lesson_id: str, seconds: float = Query(60.0, gt=0, le=60)) -> Response:
+        """The class session's run (its last ``seconds``, at most 60, with its parameter
+        changes) as one self-contained HTML file that replays it in any browser."""
+        from wmr_lab.view import export as ex
+
+        run = cs_of(lesson_id).run
+        body = ex.export_run(run, seconds)
+        return Response(
+            body,
+            media_type="text/html; charset=utf-8",
+            headers={"Content-Disposition": f'attachment; filename="{lesson_id}-run.html"'},
+        )
+
     @router.put("/lessons/{lesson_id}/caption")
     def set_caption(lesson_id: str, body: CaptionBody) -> dict[str, Any]:
         """The caption every following tab shows."""

@@ -223,7 +223,12 @@ class Session:
                         b.on_click(lambda _e, task=task, md=md: self._on_task(task, md))
             with gui.add_folder("Readouts"):
                 self.readout_md = gui.add_markdown("")
-            with gui.add_folder("Class", expand_by_default=False):
+            download = gui.add_button(
+                "Download this run",
+                hint="One HTML file that replays your last 60 s in any browser, no server needed",
+            )
+            download.on_click(lambda _e: self._download())
+            with gui.add_folder("Class"):
                 self.follow_box = gui.add_checkbox(
                     "Follow the class",
                     initial_value=False,
@@ -466,6 +471,28 @@ class Session:
                 self._tasks_running.discard(task.name)
 
         threading.Thread(target=work, name=f"task-{task.name}", daemon=True).start()
+
+    def _download(self) -> None:
+        """This tab's run (its last 60 s, with its parameter changes) as one HTML file."""
+        if "download" in self._tasks_running:
+            self.client.add_notification("Download this run", "Already preparing it; please wait.")
+            return
+        self._tasks_running.add("download")
+        run = self.run
+
+        def work() -> None:
+            from wmr_lab.view import export
+
+            try:
+                page = export.export_run(run, min(60.0, max(run.t, 1.0 / export.EXPORT_HZ)))
+                self.client.send_file_download(f"{self.lesson.id}-run.html", page.encode())
+            except Exception as exc:  # reported in the tab; the lab goes on
+                log.exception("export failed in lesson %s", self.lesson.id)
+                self.client.add_notification("Download failed", str(exc), color="red")
+            finally:
+                self._tasks_running.discard("download")
+
+        threading.Thread(target=work, name="export", daemon=True).start()
 
     def _update_status(self) -> None:
         run = self.run

@@ -413,7 +413,7 @@ class Trail:
             rotate = self._end - self._first >= 3
             for i in self._dirty - self._grey:
                 if rotate or i != self._live:
-                    self.chunks[i].colors = OLD_TRAIL
+                    self.chunks[i].colors = np.array(OLD_TRAIL, dtype=np.uint8)
                     self._grey.add(i)
             if rotate:
                 self._first = self._end - 1
@@ -437,7 +437,7 @@ class Trail:
         for i in self._dirty:
             self.chunks[i].points = empty
         for i in self._grey:
-            self.chunks[i].colors = self.color
+            self.chunks[i].colors = np.array(self.color, dtype=np.uint8)
         self._dirty.clear()
         self._grey.clear()
         self._source = source
@@ -454,7 +454,7 @@ class Trail:
             jump = np.einsum("ij,ij->i", d, d) > self.max_jump**2
             seg[jump, 1] = seg[jump, 0]
         if i in self._grey:  # a grey chunk reused for new points
-            self.chunks[i].colors = self.color
+            self.chunks[i].colors = np.array(self.color, dtype=np.uint8)
             self._grey.discard(i)
         self.chunks[i].points = seg
         self._dirty.add(i)
