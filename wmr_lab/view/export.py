@@ -92,6 +92,8 @@ class Recorder:
         self.handles = lesson.build(self.view, params) if lesson.build is not None else None
         self.caption = v.add_label(self.view.scene, "/caption", " ", (0.0, 0.0, CAPTION_HEIGHT))
         self._caption_text = ""
+        self._marker: Any = None
+        self.caption_texts: list[str] = []  # /captions/<k> shows caption_texts[k]
 
     def frame(self, state: np.ndarray, params: Params, history: Any, caption: str = "") -> None:
         """Draw one frame and advance the recording's clock by one frame period."""
@@ -105,6 +107,15 @@ class Recorder:
             self._caption_text = caption
             self.caption.text = caption or " "
             self.caption.visible = bool(caption)
+            # and a marker node per caption (/captions/<k>, visible while it is shown), so a
+            # page or a test can tell which caption the player's timeline is at
+            if self._marker is not None:
+                self._marker.visible = False
+            self._marker = None
+            if caption:
+                k = len(self.caption_texts)
+                self.caption_texts.append(caption)
+                self._marker = self.view.scene.add_frame(f"/captions/{k}", show_axes=False)
         self.serializer.insert_sleep(1.0 / EXPORT_HZ)
         self.recorded.frames += 1
 
@@ -280,7 +291,7 @@ FOLLOW_JS = """
 
 STYLE = """
 #wmr-export { position: fixed; left: 8px; top: 8px; z-index: 1000; width: 360px;
-  max-height: calc(100vh - 16px); overflow: auto; background: rgba(255,255,255,0.94);
+  max-height: calc(100vh - 72px); overflow: auto; background: rgba(255,255,255,0.94);
   border: 1px solid #ccd; border-radius: 6px; padding: 8px 10px;
   font: 13px/1.35 system-ui, sans-serif; color: #222; }
 #wmr-export h1 { font-size: 16px; margin: 0 0 4px; }
@@ -419,9 +430,10 @@ def page(
     csv = run.to_csv()
     csv_link = "data:text/csv;base64," + base64.b64encode(csv.encode()).decode()
     name = f"{lesson.id}.csv"
-    captions = "".join(
-        f"<li>t = {t:.1f} s: {html.escape(text)}</li>" for t, text in recorded.captions
-    )
+    unique = [
+        c for k, c in enumerate(recorded.captions) if k == 0 or c[1] != recorded.captions[k - 1][1]
+    ]
+    captions = "".join(f"<li>t = {t:.1f} s: {html.escape(text)}</li>" for t, text in unique)
     heading = html.escape(lesson.title) + (
         f" · demo: {html.escape(demo_title)}" if demo_title else ""
     )
