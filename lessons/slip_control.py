@@ -15,7 +15,11 @@ slip ratio λ_i (slide 20's six equations of motion)
 
 with N_i = M_p g / 3 and a μ(λ) curve whose peak is μ_peak at the peak slip λ* = 0.170 (the
 Burckhardt dry-asphalt shape scaled to μ_peak; the lecture's surfaces are μ_peak = 0.8, 0.2 and
-0.08).
+0.08). Here q = (u, v, ω) are the platform's velocities in its **own (body) frame**: u forward,
+v to the left, ω = ψ̇. The slide writes them as ẋ, ẏ, ψ̇, but the term ψ̇ Q q =
+(−M_p ω v, M_p ω u, 0) is the ω × v of Newton's law in a rotating frame: it belongs to
+body-frame velocities (with world-frame velocities the law reads M Ẍ = Rot(ψ) r Rᵀ F, without
+it). The pose follows from ẋ = u cos ψ − v sin ψ, ẏ = u sin ψ + v cos ψ.
 
 ## The two controllers (slide 21)
 
@@ -23,8 +27,10 @@ Burckhardt dry-asphalt shape scaled to μ_peak; the lecture's surfaces are μ_pe
   With slide 22's gains it is badly under-damped on this robot: the wheels' inertia makes the
   robot feel like m_eff = M_p + 1.5 I_i / r² = 350 kg, so ζ = K_v / (2√(K_p m_eff)) = 0.05.
 * **Model-based**: τ = [α] τ′ + β with τ′ = Ẍ_d + K_v ė + K_p e and [α] = R⁻ᵀ M*,
-  M* = M + Rᵀ I R, the mass matrix of **ideal rolling**. On a robot that rolls ideally this
-  cancels the dynamics exactly: ë + K_v ė + K_p e = 0, critically damped for K_v = 2√K_p.
+  M* = M + Rᵀ I R, the mass matrix of **ideal rolling**. τ′ is a world-frame acceleration;
+  the body-frame q̇ that produces it is Rot(−ψ) τ′ + ω (v, −u), the same ω × v again. On a
+  robot that rolls ideally this cancels the dynamics exactly: ë + K_v ė + K_p e = 0,
+  critically damped for K_v = 2√K_p.
 
 The **grey ghost** is the same controller driving the same robot that rolls ideally (no slip,
 the controller's own model). The **coloured robot** slips. The difference between them is what
@@ -37,45 +43,59 @@ worst direction gives exactly
 
   a_max = 1.5 μ_peak N / M_p = 0.5 μ_peak g
 
-(readout "a_max"; the wheels' inertia does not count: it loads the motors, not the ground). A
-circle of radius R at speed v needs v² / R, so the fastest circle the robot can hold is
+(the wheels' inertia does not count: it loads the motors, not the ground). In the scene it is
+the **ring** around the robot (0.25 m per m/s²); the **arrow** is the acceleration the
+controller asks for: the platform acceleration its torques would give if the wheels rolled
+(readout "Acceleration asked"). For the model-based controller that is τ′ = Ẍ_d + K_v ė + K_p e:
+on the path about the path's own acceleration, but once the robot has slid off, the K_p e term
+asks 15 m/s² for every metre of error, far more than any a_max, and the wheels keep spinning.
+
+A circle of radius R at speed v needs v² / R, so the fastest circle the robot can hold is
 
   v_max = √(a_max R) = 2.80, 1.40, 0.886 m/s on the 2 m circle for μ_peak = 0.8, 0.2, 0.08.
 
-Below v_max the model-based controller holds the circle to millimetres. Above it the commanded
-force exceeds what the contacts can give, a wheel's slip passes λ* (its colour turns **red**),
-the force falls with more slip, the wheel **spins** (λ → 1) and the robot slides off the circle:
-the error keeps growing. Find v_max yourself: raise the reference speed until the wheels turn
-red. For the figure eight v_max comes from its peak acceleration. The straight ramp needs no
-acceleration except at its start and stop, where the model-based controller asks for about
-K_v v at once (readout "acceleration asked": what the torques would give if the wheels rolled).
-Asking for more than a_max for a moment is not enough to lose traction: the heavy wheels take
-most of the torque (I_i / r² = 200 kg each against the 50 kg platform) and the demand decays
-within about 1/√K_p s, before the slip reaches λ*. On the ramp (slide 22's start from rest) the
-wheels give way only at roughly two to three times a_max / K_v; on the circle the demand v²/R
-never lets up, and the limit is sharp.
+Below v_max the model-based controller holds the circle to a fraction of a millimetre, and the
+error still grows as μ_peak falls (about 0.15 mm at 0.8, 0.74 mm at 0.2 at 1 m/s): the wheels
+must slip a little to push, more on a slippery floor, and the controller's model knows no slip.
+Above v_max the commanded force exceeds what the contacts can give, a wheel's slip passes λ*
+(its colour turns **red**), the force falls with more slip, the wheel **spins** (λ → 1:
+traction lost) and the robot slides off the circle: the error keeps growing. Find v_max
+yourself: raise the reference speed until the wheels turn red. For the figure eight v_max
+comes from its peak acceleration. The straight ramp needs no acceleration except at its start
+and stop, where the model-based controller asks for about K_v v at once. From rest the wheels
+then slip past λ* for a moment (at standstill a slow spin is already a large slip ratio), but
+asking more than a_max for a moment does not lose traction for good: the heavy wheels take most
+of the torque (I_i / r² = 200 kg each against the 50 kg platform), the demand decays within
+about 1/√K_p s and the wheels grip again. Only from about three times a_max / K_v do they keep
+spinning. On the circle the demand v²/R never lets up, and the limit is sharp.
 
 ## What the paper reported (slides 22–23)
 
-The PID on a straight line: maximum x error ≈ 0.5 m, y error ≈ 0.2 m. The model-based controller
-on the 2 m circle gets worse as μ_peak falls from 0.8 to 0.08, up to ≈ 1.7 m radial error. The
-**Paper figures** button (under Actions) reruns those cases now, live on this machine (about
-ten seconds; nothing is cached) and shows the maximum errors beside the lecture's values
-with every modelling assumption the paper leaves open (ramp speed, circle speed, start state,
-curve shape). Two findings: the line's y error is exactly zero here, because the ramp runs along
-the wheel layout's mirror axis; and the circle is either held (below v_max) or lost (above it),
-with little in between.
+The PID on a straight line: maximum x error ≈ 0.5 m, y error ≈ 0.2 m. The lecture's reference
+"goes up in a ramp and stays at the same place", so here x_d ramps to 4 m at 0.1 m/s and then
+holds (the lecture gives neither length nor speed). The under-damped PID lags 0.44 m behind
+during the ramp; the stop starts a second transient that adds to the first one's ringing, and
+max |e_x| reaches 0.65 m about ten seconds after the stop (other ramp lengths give between 0.44
+and 0.86 m). The model-based controller on the 2 m circle gets worse as μ_peak falls from 0.8
+to 0.08, up to ≈ 1.7 m radial error. The **Paper figures** button (under Actions) reruns those
+cases now, live on this machine (about ten seconds; nothing is cached) and shows the
+maximum errors beside the lecture's values with every modelling assumption the paper leaves
+open (ramp, circle speed, start state, curve shape). Two findings: the line's y error is
+exactly zero here, because the ramp runs along the wheel layout's mirror axis; and the circle
+is either held (below v_max) or lost (above it), with little in between.
 
 ## Using the lab
 
 Changing the **controller, the path or the speed** starts the run again at the path's start (the
 circle and the figure eight on the path with its velocity; the ramp from rest). μ_peak, the gains
 and the masses act on the running robot: switch μ_peak from 0.8 to 0.08 mid-lap and watch the
-wheels go red. Plot: the slipping robot's tracking errors e_x, e_y and the radial error (for the
-circle |X − centre| − R, otherwise the distance to the reference point) against time, and the
-ghost's radial error. Sources: A. Ghosal, *Robotics: basics and advanced concepts*, NPTEL 2020,
-slides 20–24; R. Balakrishna and A. Ghosal, *Modeling of slip for wheeled mobile robots*, IEEE
-Trans. Robotics and Automation 11(1), 1995.
+ring shrink inside the arrow and the wheels go red. Main plot: how far each robot is from the
+path (on the circle |X − centre| − R, otherwise the distance to the reference point), the
+slipping robot against the ghost, in millimetres. Second plot: the acceleration asked against
+a_max. The simulation follows the stiff slip exactly (an exponential integrator), so even the
+sub-millimetre errors are the model's, not the integrator's, to about a percent. Sources: A. Ghosal, *Robotics:
+basics and advanced concepts*, NPTEL 2020, slides 20–24; R. Balakrishna and A. Ghosal,
+*Modeling of slip for wheeled mobile robots*, IEEE Trans. Robotics and Automation 11(1), 1995.
 """
 
 from __future__ import annotations
@@ -96,7 +116,7 @@ from wmr_lab.physics.slip import scalable
 CONTROLLERS = ("model-based", "PID")
 TRAJECTORIES = ("circle", "ramp", "figure-eight")
 CIRCLE_RADIUS = 2.0  # m (slide 22)
-RAMP_LENGTH = 4.0  # m: x_d ramps up to 4 m and stays there
+RAMP_LENGTH = reproduce.LINE_LENGTH  # m: x_d ramps up to 4 m and stays there (as reproduce)
 EIGHT_SIZE = 2.0  # m, half-width of the figure eight
 L_WHEEL = 0.5  # m (slide 22)
 R_WHEEL = 0.1  # m (slide 22)
@@ -104,10 +124,12 @@ MU_PRESETS = (0.8, 0.2, 0.08)
 DT = 1.0 / 60.0
 ORDER = 70
 CAMERA = ((1.9, -2.4, 3.6), (1.3, 1.5, 0.0))
-MAIN_PLOT = "Tracking errors (slipping robot) and the ghost's radial error"
+MAIN_PLOT = "Distance from the path: slipping robot and ghost"
 FOLLOW = "/robot"
 PLOT_POINTS = 600
 TRACKING_TOL = 0.05  # m: "tracking" in the status below this radial error
+SPINNING = 0.99  # |λ| at which a wheel spins (λ → 1) or locks (λ → −1): traction lost
+RING_SCALE = 0.25  # m of ring radius / arrow length per m/s² in the scene
 
 # fmt: off
 PARAMS = (
@@ -144,9 +166,7 @@ STATE = StateLayout(
     # errors at t (X_d - X, world frame) and the ghost's radial error, and their running maxima
     ("errors", ("err_x", "err_y", "err_radial", "ghost_err_radial")),
     ("max_errors", ("max_err_x", "max_err_y", "max_err_radial", "ghost_max_err_radial")),
-    ("lam", ("lambda_1", "lambda_2", "lambda_3")),  # slip ratios at t
-    "accel_asked",  # platform acceleration the last step's torques asked for [m/s^2]
-    "t_lost",  # first time a wheel passed the peak slip (-1: never)
+    "t_lost",  # first time a wheel spun or skidded, |λ| ≥ SPINNING (-1: never)
     # what the run was started with (recorded; the lab restarts the run when they change)
     ("case", ("case_controller", "case_trajectory", "case_speed")),
 )
@@ -160,6 +180,7 @@ class Setup(NamedTuple):
     trajectory: Any
     lam_star: float
     a_max: float
+    a_path: float  # the path's own peak acceleration (circle v²/R; 0 on the ramp) [m/s²]
     v_max: float | None  # fastest reference speed within a_max (None: the ramp)
     path: np.ndarray  # the reference path's points (x, y) for the view
 
@@ -179,10 +200,10 @@ def _trajectory(kind: str, speed: float) -> Any:
 def prepare(p: Params) -> Setup:
     """The plant, controller, adhesion curve, reference and traction limit of a parameter set.
 
-    v_max is the fastest reference speed whose own acceleration stays within a_max. Circle:
-    v² / R ≤ a_max. Figure eight: its peak acceleration (sampled from the trajectory itself)
-    scales with v². Ramp: None (a straight line at constant speed needs no acceleration; only
-    its start and stop do, see the readout "acceleration asked")."""
+    v_max is the fastest reference speed whose own acceleration a_path stays within a_max;
+    a_path scales with v². Circle: a_path = v² / R. Figure eight: its peak acceleration,
+    sampled from the trajectory. Ramp: a_path = 0 and v_max None (a straight line at constant
+    speed needs no acceleration; only its start and stop do)."""
     plant = pf.PlatformParams(L=(L_WHEEL,) * 3, r=R_WHEEL, M_p=p.M_p, I_p=p.I_p, I_w=p.I_w)
     if p.controller == "PID":
         controller: Any = control.PIDController(plant, Kp=p.Kp, Kv=p.Kv, Ki=p.Ki)
@@ -193,26 +214,21 @@ def prepare(p: Params) -> Setup:
     curve = scalable(float(p.mu_peak))
     traj = _trajectory(p.trajectory, float(p.speed))
     a_max = float(pf.traction_limit(plant, float(p.mu_peak))["a_max"])
-    vm: float | None = None
-    if p.trajectory == "circle":
-        vm = math.sqrt(a_max * CIRCLE_RADIUS)
-        cx, cy = traj.center
+    if p.trajectory == "ramp":
+        path, a_path = np.array([[-0.5, 0.0], [RAMP_LENGTH + 0.5, 0.0]]), 0.0
+    elif p.trajectory == "circle":
+        (cx, cy), a_path = traj.center, float(p.speed) ** 2 / CIRCLE_RADIUS
         path = v.circle_points(cx, cy, CIRCLE_RADIUS, 160)
-    elif p.trajectory == "ramp":
-        path = np.array([[-0.5, 0.0], [RAMP_LENGTH + 0.5, 0.0]])
     else:
-        peak = max(math.hypot(*traj(float(t))[2][:2]) for t in np.linspace(0, traj.period, 721))
-        vm = float(p.speed) * math.sqrt(a_max / peak)
-        path = np.array([traj(float(t))[0][:2] for t in np.linspace(0.0, traj.period, 200)])
-    return Setup(plant, controller, curve, traj, curve.peak()[0], a_max, vm, path)
+        ts = np.linspace(0.0, traj.period, 721)
+        path = np.array([traj(float(t))[0][:2] for t in ts[::3]])
+        a_path = max(math.hypot(*traj(float(t))[2][:2]) for t in ts)
+    vm = None if a_path == 0.0 else float(p.speed) * math.sqrt(a_max / a_path)
+    return Setup(plant, controller, curve, traj, curve.peak()[0], a_max, a_path, vm, path)
 
 
 def _case(p: Params) -> tuple[float, float, float]:
-    return (
-        float(CONTROLLERS.index(p.controller)),
-        float(TRAJECTORIES.index(p.trajectory)),
-        float(p.speed),
-    )
+    return CONTROLLERS.index(p.controller), TRAJECTORIES.index(p.trajectory), float(p.speed)
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -227,195 +243,181 @@ def _start(p: Params, s: Setup) -> np.ndarray:
     return pf.rolling_state(X, qb, s.plant)
 
 
-def _accel_asked(y: np.ndarray, tau: np.ndarray, plant: pf.PlatformParams) -> float:
-    """|platform acceleration| the torques would give if the wheels rolled (ideal model):
-    (u̇ − ω v, v̇ + ω u) in the body frame (slide 20's rotating-frame Newton law)."""
-    qd = pf.ideal_rhs(y[:6], tau, plant)[3:6]
-    return math.hypot(qd[0] - y[5] * y[4], qd[1] + y[5] * y[3])
+def asked(state: np.ndarray, p: Params) -> np.ndarray:
+    """World-frame platform acceleration the controller's torques would give if the wheels
+    rolled (slide 21's ideal-rolling model M* q̇ + ω Q q = Rᵀ τ): body frame
+    (u̇ − ω v, v̇ + ω u), rotated by ψ. From the parameters now (a gain changed while paused
+    shows at once)."""
+    s: Setup = p.model
+    sv = STATE.view(state)
+    y = sv.robot
+    tau = s.controller.torque(y, s.trajectory(sv.t), sv.integral)
+    qd = pf.ideal_rhs(y[:6], tau, s.plant, check=False)[3:6]
+    ax, ay = qd[0] - y[5] * y[4], qd[1] + y[5] * y[3]
+    c, sn = math.cos(y[2]), math.sin(y[2])
+    return np.array([c * ax - sn * ay, sn * ax + c * ay])
 
 
 def _errors(robot: np.ndarray, ghost: np.ndarray, ref: Any, traj: Any) -> np.ndarray:
-    """(e_x, e_y, radial error) of the robot and the ghost's radial error."""
-    X, Xd = robot[:3], ref[0]
-    radial = (traj.radial_error(X, Xd), traj.radial_error(ghost[:3], Xd))
-    return np.array([Xd[0] - X[0], Xd[1] - X[1], radial[0], radial[1]], dtype=float)
+    """(e_x, e_y, radial error) of the robot and the ghost's radial error: on the circle
+    |X − centre| − R, on the other paths the distance to the reference point."""
+    xd, yd = float(ref[0][0]), float(ref[0][1])
+    (cx, cy), r = (
+        (traj.center, CIRCLE_RADIUS) if isinstance(traj, control.Circle) else ((xd, yd), 0.0)
+    )
+    x, y, gx, gy = float(robot[0]), float(robot[1]), float(ghost[0]), float(ghost[1])
+    return np.array(
+        [xd - x, yd - y, math.hypot(x - cx, y - cy) - r, math.hypot(gx - cx, gy - cy) - r]
+    )
 
 
 def initial(p: Params) -> np.ndarray:
     s: Setup = p.model
     y = _start(p, s)
-    ref = s.trajectory(0.0)
-    err = _errors(y, y, ref, s.trajectory)
+    err = _errors(y, y, s.trajectory(0.0), s.trajectory)
     return STATE.pack(
         robot=y, ghost=y[:6], ghost_theta=0.0, integral=0.0, ghost_integral=0.0, t=0.0,
-        errors=err, max_errors=np.abs(err), lam=pf.slip_ratios(y, s.plant),
-        accel_asked=_accel_asked(y, s.controller.torque(y, ref, np.zeros(3)), s.plant),
-        t_lost=-1.0, case=_case(p)
+        errors=err, max_errors=np.abs(err), t_lost=-1.0, case=_case(p)
     )  # fmt: skip
 
 
 def step(state: np.ndarray, p: Params, dt: float) -> np.ndarray:
-    """Both robots one step: the slipping one with platform_step (linearly implicit Euler,
-    stable on the stiff slip modes at the frame period), the ghost with ideal_step (RK4);
-    each under its own copy of the controller, sampled at t and held over the step."""
+    """Both robots one step of control.closed_loop_step, each under its own copy of the
+    controller, evaluated continuously: the slipping one on the slip plant (exponential
+    Rosenbrock-Euler substeps: exact on the stiff slip modes), the ghost on the ideal-rolling
+    plant."""
     s: Setup = p.model
     ctrl, plant, traj = s.controller, s.plant, s.trajectory
     sv = STATE.view(state)
-    ref = traj(sv.t)
-    y, g, z, gz = sv.robot, sv.ghost, sv.integral, sv.ghost_integral
-    tau = ctrl.torque(y, ref, z)
-    y1 = pf.platform_step(y, tau, plant, s.curve, dt)
-    g1 = pf.ideal_step(g, ctrl.torque(g, ref, gz), plant, dt)  # RK4
-    if p.controller == "PID":
-        z, gz = z + dt * ctrl.internal_rate(y, ref), gz + dt * ctrl.internal_rate(g, ref)
+    nz = ctrl.n_internal
+    y1, z = control.closed_loop_step(ctrl, traj, plant, s.curve, sv.robot, sv.integral[:nz],
+                                     sv.t, dt)  # fmt: skip
+    g1, gz = control.closed_loop_step(ctrl, traj, plant, None, sv.ghost, sv.ghost_integral[:nz],
+                                      sv.t, dt)  # fmt: skip
     t1 = sv.t + dt
     err = _errors(y1, g1, traj(t1), traj)
-    lam = pf.slip_ratios(y1, plant)
-    lost = sv.t_lost < 0.0 and float(np.max(np.abs(lam))) > s.lam_star
+    lost = (
+        sv.t_lost < 0.0
+        and float(np.max(np.abs(pf.slip_ratios(y1, plant, check=False)))) >= SPINNING
+    )
     return STATE.replace(
-        state, robot=y1, ghost=g1, integral=z, ghost_integral=gz, t=t1, lam=lam,
+        state, robot=y1, ghost=g1, t=t1,
+        integral=z if nz else sv.integral, ghost_integral=gz if nz else sv.ghost_integral,
         ghost_theta=sv.ghost_theta + dt * (plant.mats.R @ g1[3:6]),  # rolling: θ̇ = R q
         errors=err, max_errors=np.maximum(sv.max_errors, np.abs(err)),
-        accel_asked=_accel_asked(y, tau, plant), t_lost=t1 if lost else sv.t_lost
+        t_lost=t1 if lost else sv.t_lost
     )  # fmt: skip
 
 
 # --------------------------------------------------------------------------- readouts
+def _mm(name: str, label: str) -> Readout:
+    return Readout(name, label, "m", 2, "mm", 1000.0)
+
+
 READOUTS = (
     Readout("status", "Status"),
-    Readout("err_x", "Error e_x = x_d − x", "m", 4),
-    Readout("err_y", "Error e_y = y_d − y", "m", 4),
-    Readout("err_radial", "Radial error", "m", 4),
-    Readout("max_err_x", "max |e_x|", "m", 4),
-    Readout("max_err_y", "max |e_y|", "m", 4),
-    Readout("max_err_radial", "max |radial error|", "m", 4),
-    Readout("ghost_max_err_radial", "Ghost (ideal rolling): max |radial error|", "m", 4),
+    Readout("t", "Time since the run started", "s", 1),
+    _mm("err_x", "Error e_x = x_d − x"),
+    _mm("err_y", "Error e_y = y_d − y"),
+    _mm("err_radial", "Radial error"),
+    _mm("max_err_x", "max |e_x|"),
+    _mm("max_err_y", "max |e_y|"),
+    _mm("max_err_radial", "max |radial error|"),
+    _mm("ghost_max_err_radial", "Ghost (ideal rolling): max |radial error|"),
     Readout("lambda_1", "Slip λ₁"),
     Readout("lambda_2", "Slip λ₂"),
     Readout("lambda_3", "Slip λ₃"),
     Readout("lambda_star", "Peak slip λ*"),
     Readout("past_peak", "Wheels past the peak (|λ| > λ*)"),
-    Readout("a_max", "Traction limit a_max = 0.5 μ_peak g", "m/s²"),
-    Readout("accel_asked", "Acceleration the controller asks for (if rolling)", "m/s²"),
+    Readout("a_max", "Traction limit a_max = 0.5 μ_peak g (ring)", "m/s²"),
+    Readout("a_path", "Path's acceleration (circle v²/R, eight: peak)", "m/s²"),
+    Readout("asked", "Acceleration asked (arrow: if the wheels rolled)", "m/s²"),
     Readout("v_max", "Fastest reference speed v_max (circle, eight)", "m/s"),
-    Readout("t_lost", "Traction first lost at", "s", 2),
+    Readout("t_lost", "Traction lost (a wheel spins or skids) at", "s", 2),
 )
-_COPIED: tuple[str, ...] = ("err_x", "err_y", "err_radial", "max_err_x", "max_err_y")
-_COPIED += ("max_err_radial", "ghost_max_err_radial", "lambda_1", "lambda_2", "lambda_3")
+_COPIED: tuple[str, ...] = ("t", "err_x", "err_y", "err_radial", "max_err_x", "max_err_y")
+_COPIED += ("max_err_radial", "ghost_max_err_radial")
 
 
 def _past_peak(lam: np.ndarray, lam_star: float) -> list[int]:
     return [i + 1 for i in range(3) if abs(float(lam[i])) > lam_star]
 
 
-def _status(lam: np.ndarray, past: list[int], t_lost: float, radial: float) -> str:
-    if past:
-        spin = [str(i) for i in past if lam[i - 1] > 0]
-        skid = [str(i) for i in past if lam[i - 1] < 0]
-        words = [
-            f"wheel {', '.join(w)} {verb}"
-            for w, verb in ((spin, "spinning"), (skid, "skidding"))
-            if w
-        ]
-        return "traction lost: " + " and ".join(words)
+def _status(lam: np.ndarray, lam_star: float, t_lost: float, radial: float) -> str:
+    lost = [f"wheel {i + 1} {'spinning' if x > 0 else 'skidding'}"
+            for i, x in enumerate(lam) if abs(x) >= SPINNING]  # fmt: skip
+    if lost:
+        return "traction lost: " + ", ".join(lost)
+    if past := _past_peak(lam, lam_star):
+        return f"wheel {', '.join(map(str, past))} past the peak slip: its force falls as it slips"
     if t_lost >= 0.0:
-        return f"wheels grip again (traction was lost at t = {t_lost:.2f} s)"
+        return f"every wheel grips again (a wheel spun at t = {t_lost:.2f} s)"
     if abs(radial) < TRACKING_TOL:
         return "tracking: every wheel grips (left of the μ(λ) peak)"
-    return (
-        f"every wheel grips, but the robot is {abs(radial):.2f} m off the reference (the "
-        "controller, not the traction)"
-    )
+    return f"every wheel grips, but the robot is {abs(radial):.2f} m off (the controller's doing)"
 
 
 def readouts(state: np.ndarray, p: Params) -> dict[str, Any]:
     s: Setup = p.model
     sv = STATE.view(state)
-    past = _past_peak(sv.lam, s.lam_star)
+    lam = pf.slip_ratios(sv.robot, s.plant, check=False)
+    past = _past_peak(lam, s.lam_star)
     return {
-        "status": _status(sv.lam, past, sv.t_lost, sv.err_radial),
+        "status": _status(lam, s.lam_star, sv.t_lost, sv.err_radial),
         **{name: getattr(sv, name) for name in _COPIED},
+        **{f"lambda_{i + 1}": float(lam[i]) for i in range(3)},
         "lambda_star": s.lam_star,
         "past_peak": ", ".join(f"wheel {i}" for i in past) if past else "none",
         "a_max": s.a_max,
-        "accel_asked": sv.accel_asked,
+        "a_path": s.a_path,
+        "asked": float(np.hypot(*asked(state, p))),
         "v_max": s.v_max,
         "t_lost": sv.t_lost if sv.t_lost >= 0.0 else None,
     }
 
 
+def equation(state: np.ndarray, p: Params) -> str:
+    """The path's demand against the traction limit, and what the controller asks now."""
+    s: Setup = p.model
+    g = s.plant.g
+    lim = f"a_max = 0.5 μ_peak g = 0.5 · {p.mu_peak:.2f} · {g:.2f} m/s² = {s.a_max:.2f} m/s²"
+    if s.v_max is None:
+        first = f"straight ramp: Ẍ_d = 0 except at its start and stop; {lim}"
+    else:
+        need = f"v²/R = ({p.speed:.2f} m/s)² / {CIRCLE_RADIUS:.0f} m"
+        if p.trajectory == "figure-eight":
+            need = "peak |Ẍ_d|"
+        cmp = "≤" if s.a_path <= s.a_max else ">"
+        first = f"{need} = {s.a_path:.2f} m/s² {cmp} {lim}; v_max = {s.v_max:.2f} m/s"
+    a = float(np.hypot(*asked(state, p)))
+    return f"{first}  \nasked now |a| = {a:.2f} m/s² = {a / s.a_max:.0%} of a_max (arrow vs ring)"
+
+
 # --------------------------------------------------------------------------- paper figures
-def paper_markdown(results: dict) -> str:
-    """Markdown of :func:`wmr_lab.physics.reproduce.run` results: the paper's cases beside the
-    lecture's numbers, the traction limits and the modelling assumptions."""
-    by = {c["name"]: c for c in results["cases"]}
-    mus = reproduce.MU_PEAKS
-    lines = [
-        "**Paper figures, rerun now** (Balakrishna & Ghosal 1995, slides 22–23; "
-        f"{results.get('total_wall_time_s', 0.0):.1f} s on this machine, nothing cached). "
-        "PID line: slide 22's straight line; MB circle: the model-based controller on the "
-        "2 m circle.",
-        "",
-        "Maximum absolute errors in m over each run, and the largest |λ| of any wheel "
-        "(λ* = 0.17; 1 = spinning):",
-        "",
-        "| case | μ | e_x | e_y | radial | λ | lecture |",
-        "|---|---:|---:|---:|---:|---:|---|",
-    ]
-
-    def row(name: str, label: str, paper: str) -> None:
-        c = by[name]
-        lines.append(
-            f"| {label} | {c['mu_peak']:g} | {c['max_error_x']:.4f} | {c['max_error_y']:.1g} | "
-            f"{c['max_error_radial']:.4f} | {c['max_abs_slip']:.2f} | {paper} |"
-        )
-
-    for mu in mus:
-        row(f"pid_line_mu{mu}", "PID line", "x ≈ 0.5, y ≈ 0.2")
-    for mu in mus:
-        c = by[f"model_based_circle_mu{mu}"]
-        paper = "radial ≈ 1.7" if mu == min(mus) else "close"
-        row(f"model_based_circle_mu{mu}", "MB circle (lost)" if c["lost"] else "MB circle", paper)
-    lines += ["", "**Traction limit** a_max = 0.5 μ_peak g, v_max = √(a_max · 2 m):", ""]
-    for mu, tl in results["traction_limit"].items():
-        chk = tl["checks"]
-        lines.append(
-            f"- μ_peak {mu}: a_max = {tl['a_max']:.3f} m/s², v_max = {tl['v_max_circle']:.3f} "
-            f"m/s; at 0.95 v_max {'lost' if chk['0.95_vmax']['lost'] else 'held'}, at 1.05 "
-            f"v_max {'lost' if chk['1.05_vmax']['lost'] else 'held'}"
-        )
-    lines += ["", "**Assumptions** (what the paper leaves open):", ""]
-    lines += [f"- {k.replace('_', ' ')}: {text}" for k, text in results["assumptions"].items()]
-    lines += ["", "**Notes:**", ""]
-    lines += [f"- {n}" for n in results.get("notes", [])]
-    return "\n".join(lines)
-
-
 def run_paper(params: Params, progress: Callable[[float, str], None]) -> str:
     """The **Paper figures** task: rerun the published cases now (wmr_lab.physics.reproduce,
     about ten seconds on the default robot, whatever the sliders say) and return the table."""
     progress(0.0, "rerunning the published cases (about ten seconds)")
-    return paper_markdown(reproduce.run(progress))
+    return reproduce.format_markdown(reproduce.run(progress))
 
 
 TASKS = (
-    Task(
-        "paper",
-        "Paper figures",
-        run_paper,
-        "Rerun the published cases of slides 22–24 now (about ten seconds) and compare their "
-        "maximum errors with the lecture's",
-    ),
-)
+    Task("paper", "Paper figures", run_paper, "Rerun the published cases of slides 22–24 now "
+         "(about ten seconds) and compare their maximum errors with the lecture's"),
+)  # fmt: skip
 
 
 # --------------------------------------------------------------------------- view
 BODY_RADIUS = 0.38
 WHEEL_WIDTH = 0.06
 Z_BODY = R_WHEEL + 0.04
+Z_LIMIT = Z_BODY + 0.06  # the ring and the arrow, above the body
+ARROW_MAX = 2.5  # m: longer arrows are drawn this long (the readout has the number)
 GRIP = (35, 35, 40)
 LOST = (225, 30, 30)
 REF_COLOR = (40, 120, 220)
+RING_COLOR = (225, 30, 30)
+ASK_COLOR = (20, 160, 70)
 GHOST_OPACITY = 0.35
 _GEO = three_wheel_geometry((L_WHEEL,) * 3, R_WHEEL)
 WHEEL_POS = _GEO.positions
@@ -467,18 +469,23 @@ def _add_robot(sc: Any, root: str, ghost: bool) -> dict[str, Any]:
 
 def build(view: Any, p: Params) -> dict[str, Any]:
     sc = view.scene
-    h: dict[str, Any] = {"key": None}
+    h: dict[str, Any] = {"key": None, "ring": None}
     h["robot"] = _add_robot(sc, "/robot", ghost=False)
     h["ghost"] = _add_robot(sc, "/ghost", ghost=True)
     h["ref"] = v.add_polyline(sc, "/reference/path", color=REF_COLOR, thickness=2.5, z=0.004)
     h["ref_point"] = v.add_marker(sc, "/reference/point", color=REF_COLOR, radius=0.06)
     h["trail"] = v.add_trail(sc, "/trails/robot", color=v.TRAIL, thickness=3.0, z=0.008)
     h["ghost_trail"] = v.add_trail(sc, "/trails/ghost", color=v.GHOST, thickness=2.0, z=0.006)
-    curves = (
-        ("e_x (m)", (220, 60, 60)), ("e_y (m)", (40, 150, 60)), ("radial (m)", (40, 90, 220)),
-        ("ghost radial (m)", (150, 150, 150))
+    h["limit"] = sc.add_frame("/limit", show_axes=False)  # follows the slipping robot
+    h["ring_line"] = v.add_polyline(sc, "/limit/ring", color=RING_COLOR, thickness=3.0)
+    h["arrow"] = v.add_arrows(sc, "/limit/asked", 1, color=ASK_COLOR, radius=0.025)
+    curves = (("slipping robot (mm)", v.TRAIL), ("ghost, ideal rolling (mm)", (110, 110, 110)))
+    h["plot"] = view.add_plot(MAIN_PLOT, "t (s)", curves, y_label="distance (mm)", height=200)
+    h["accel"] = view.add_plot(
+        "Acceleration asked and the traction limit", "t (s)",
+        (("asked (m/s²)", ASK_COLOR), ("a_max (m/s²)", RING_COLOR, {"dash": [6, 4]})),
+        y_label="m/s²", height=160
     )  # fmt: skip
-    h["plot"] = view.add_plot(MAIN_PLOT, "t (s)", curves, y_label="error (m)", height=200)
     return h
 
 
@@ -500,7 +507,7 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     sv = STATE.view(state)
     _pose_robot(h["robot"], sv.robot[0:3], sv.robot[6:9])  # (x, y, ψ), wheel angles
     _pose_robot(h["ghost"], sv.ghost[0:3], sv.ghost_theta)
-    past = _past_peak(sv.lam, s.lam_star)
+    past = _past_peak(pf.slip_ratios(sv.robot, s.plant), s.lam_star)
     for i, (red, disc) in enumerate(zip(h["robot"]["lost"], h["robot"]["grip"], strict=True)):
         lost = (i + 1) in past
         if red.visible != lost:
@@ -511,27 +518,41 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
         v.set_polyline(h["ref"], s.path, z=0.004)
     X = s.trajectory(sv.t)[0]
     h["ref_point"].position = (float(X[0]), float(X[1]), 0.06)
+    # the traction limit (ring, radius ∝ a_max: μ_peak acts at once) and the demand (arrow)
+    h["limit"].position = (float(sv.x), float(sv.y), 0.0)
+    if h["ring"] != s.a_max:
+        h["ring"] = s.a_max
+        v.set_polyline(h["ring_line"], v.circle_points(0.0, 0.0, RING_SCALE * s.a_max, 72), Z_LIMIT)
+    a = RING_SCALE * asked(state, p)
+    n = float(np.hypot(*a))
+    v.set_arrows(h["arrow"], np.zeros(2), a * min(1.0, ARROW_MAX / n) if n else a, z=Z_LIMIT)
     if history is None or len(history) < 1:
         return
-    states = history.states[_since_restart(history) :]
+    first = _since_restart(history)
+    states = history.states[first:]
     xy, ghost_xy = [STATE["x"], STATE["y"]], [STATE["ghost_x"], STATE["ghost_y"]]
     h["trail"].update(history, states[:, xy])
     h["ghost_trail"].update(history, states[:, ghost_xy])
-    t = history.t[len(history.t) - len(states) :]
-    if len(t) < 2:
-        return
-    idx = np.linspace(0, len(t) - 1, min(len(t), PLOT_POINTS)).astype(int)
-    errors = states[idx, STATE["errors"]]
-    h["plot"].data = (t[idx].copy(), *(errors[:, k].copy() for k in range(4)))
+    idx = np.linspace(0, len(states) - 1, max(2, min(len(states), PLOT_POINTS))).astype(int)
+    t = history.t[first:][idx]
+    if t[-1] == t[0]:  # one sample (paused at the start): a level segment one second long
+        t = t + (0.0, 1.0)
+    dist = 1000.0 * np.abs(states[idx][:, [STATE["err_radial"], STATE["ghost_err_radial"]]])
+    h["plot"].data = (t, dist[:, 0].copy(), dist[:, 1].copy())
+    h["accel"].data = (t.copy(), history.readout("asked")[first:][idx], np.full(len(t), s.a_max))
 
 
 # --------------------------------------------------------------------------- checks
+def _last(traj: Trajectory, name: str) -> float:
+    return float(traj.state(name)[-1])
+
+
 def _max_radial(traj: Trajectory) -> float:
-    return float(traj.state("max_err_radial")[-1])
+    return _last(traj, "max_err_radial")
 
 
 def _lost(traj: Trajectory) -> bool:
-    return bool(traj.state("t_lost")[-1] >= 0.0)
+    return _last(traj, "t_lost") >= 0.0
 
 
 def _again(traj: Trajectory, rerun: Rerun, **updates: Any) -> Trajectory:
@@ -543,13 +564,14 @@ def _check_mu(traj: Trajectory, rerun: Rerun) -> CheckResult:
     errs = {mu: _max_radial(_again(traj, rerun, mu_peak=mu)) for mu in (0.8, 0.2)}
     errs[0.08] = _max_radial(traj)
     lost = _lost(traj)
-    ok = errs[0.8] <= errs[0.2] < 0.02 < 0.5 < errs[0.08] and lost
+    ok = 3.0 * errs[0.8] < errs[0.2] < 0.005 < 0.5 < errs[0.08] and lost
     return CheckResult(
         ok,
         "max radial error "
         + ", ".join(f"μ {mu}: {e:.4f} m" for mu, e in errs.items())
         + f"; traction {'lost' if lost else 'kept'} at 0.08",
-        "grows as μ_peak falls: < 0.02 m at 0.8 and 0.2, > 0.5 m with the wheels spinning at 0.08",
+        "grows as μ_peak falls: at 0.2 over 3× that at 0.8 and below 5 mm, > 0.5 m with the "
+        "wheels spinning at 0.08",
     )
 
 
@@ -563,15 +585,8 @@ def _check_limit(traj: Trajectory, rerun: Rerun) -> CheckResult:
     below, lost_below = _max_radial(traj), _lost(traj)
     above_run = _again(traj, rerun, speed=LIMIT_ABOVE)
     above, lost_above = _max_radial(above_run), _lost(above_run)
-    ok = (
-        vm is not None
-        and abs(vm - vm_expected) < 1e-3
-        and LIMIT_BELOW < vm < LIMIT_ABOVE
-        and below < 0.03
-        and not lost_below
-        and above > 0.3
-        and lost_above
-    )
+    ok = vm is not None and abs(vm - vm_expected) < 1e-3 and LIMIT_BELOW < vm < LIMIT_ABOVE
+    ok = ok and below < 0.03 and not lost_below and above > 0.3 and lost_above
     return CheckResult(
         ok,
         f"v_max readout {vm:.3f} m/s; at {LIMIT_BELOW} m/s max radial {below:.4f} m "
@@ -583,8 +598,8 @@ def _check_limit(traj: Trajectory, rerun: Rerun) -> CheckResult:
 
 
 def _check_ramp(traj: Trajectory, rerun: Rerun) -> CheckResult:
-    pid = float(traj.state("max_err_x")[-1])
-    mb = float(_again(traj, rerun, controller="model-based").state("max_err_x")[-1])
+    pid = _last(traj, "max_err_x")
+    mb = _last(_again(traj, rerun, controller="model-based"), "max_err_x")
     return CheckResult(
         mb < 0.1 * pid and pid > 0.5,
         f"max |e_x|: PID {pid:.3f} m, model-based {mb:.4f} m",
@@ -593,7 +608,7 @@ def _check_ramp(traj: Trajectory, rerun: Rerun) -> CheckResult:
 
 
 def _check_ghost(traj: Trajectory, rerun: Rerun) -> CheckResult:
-    ghost = float(traj.state("ghost_max_err_radial")[-1])
+    ghost = _last(traj, "ghost_max_err_radial")
     robot = _max_radial(traj)
     return CheckResult(
         ghost < 0.01 and robot > 1.0,
@@ -610,8 +625,9 @@ CHECKS = (
     Check(
         "μ_peak falls, the circle is lost",
         "Model-based, circle, speed 1.2 m/s: at μ_peak 0.8 and 0.2 (v_max 2.80 and 1.40 m/s) "
-        "the robot stays within millimetres of the circle; press μ 0.08 (v_max 0.89 m/s < "
-        "1.2): the wheels turn red and spin, and the radial error grows past 0.5 m.",
+        "the robot stays within a few millimetres of the circle, five times farther at 0.2 "
+        "(0.3 and 1.6 mm); press μ 0.08 (v_max 0.89 m/s < 1.2): the wheels turn red and spin, "
+        "and the radial error grows past 0.5 m.",
         _circle(1.2, 0.08),
         2.0 * math.pi * CIRCLE_RADIUS / 1.2,
         _check_mu,
@@ -642,6 +658,134 @@ CHECKS = (
         _circle(1.5, 0.05),
         8.0,
         _check_ghost,
+    ),
+)
+
+
+# --------------------------------------------------------------------------- exercises
+def _case_wrong(traj: Trajectory, controller: str, path: str) -> Verdict | None:
+    """not_yet if the run is not (controller, path) or has not run yet; else None."""
+    p = traj.params
+    if p.controller != controller or p.trajectory != path:
+        return not_yet(
+            f"this run is the {p.controller} controller on the {p.trajectory}.",
+            hint=f"choose Controller {controller} and Reference path {path}",
+        )
+    if len(traj.t) < 2:
+        return not_yet("the run has not started.", hint="press Play and let it run")
+    return None
+
+
+def _judge_ghost(traj: Trajectory) -> Verdict:
+    if wrong := _case_wrong(traj, "model-based", "circle"):
+        return wrong
+    s: Setup = traj.params.model
+    rob, gh = _max_radial(traj), _last(traj, "ghost_max_err_radial")
+    mu = min(pp.mu_peak for _, pp in traj.param_timeline or ((0.0, traj.params),))
+    if rob > 1.0 and gh < 0.01:
+        return yes(
+            f"the slipping robot got {1000 * rob:.0f} mm off the circle while the ghost stayed "
+            f"within {1000 * gh:.2f} mm: at μ_peak {mu:.2f} a_max = {0.5 * mu * 9.81:.2f} m/s² "
+            f"is below the circle's v²/R = {s.a_path:.2f} m/s², and the controller's "
+            "ideal-rolling model does not know it."
+        )
+    return not_yet(
+        f"max |radial error| is {1000 * rob:.1f} mm (ghost {1000 * gh:.2f} mm).",
+        hint=f"lower μ_peak below 2 v²/(g R) = {2 * s.a_path / 9.81:.2f} and let it run",
+    )
+
+
+def _judge_fastest(traj: Trajectory) -> Verdict:
+    if wrong := _case_wrong(traj, "model-based", "circle"):
+        return wrong
+    p, s = traj.params, traj.params.model
+    if len({pp.mu_peak for _, pp in traj.param_timeline} | {p.mu_peak}) > 1:
+        return not_yet("μ_peak changed during this lap.", hint="set μ_peak, then the speed")
+    frac, lap, t = p.speed / s.v_max, 2.0 * math.pi * CIRCLE_RADIUS / p.speed, _last(traj, "t")
+    err = _max_radial(traj)
+    what = f"v = {p.speed:.2f} m/s is {frac:.0%} of v_max = {s.v_max:.2f} m/s"
+    if frac < 0.95:
+        return not_yet(f"{what}.", hint="raise Reference speed v to at least 0.95 v_max")
+    if _lost(traj) or err >= 0.01:
+        return not_yet(
+            f"{what}, and the circle is lost (max |radial error| {1000 * err:.0f} mm).",
+            hint="above v_max no controller can hold it: come back just below v_max",
+        )
+    if t < lap:
+        return not_yet(f"{what}; the lap takes {lap:.1f} s, t = {t:.1f} s.", hint="let it run")
+    return yes(f"{what} and the robot held a whole lap within {1000 * err:.2f} mm.")
+
+
+def _judge_ramp(traj: Trajectory) -> Verdict:
+    if wrong := _case_wrong(traj, "model-based", "ramp"):
+        return wrong
+    p, s = traj.params, traj.params.model
+    peak = float(np.nanmax(traj.readouts["asked"]))
+    ask = f"from rest at v = {p.speed:.2f} m/s the controller asked up to {peak:.2f} m/s² "
+    ask += f"(K_v v = {p.Kv * p.speed:.2f} m/s² at the start), {peak / s.a_max:.1f}× a_max"
+    if _lost(traj):
+        return yes(f"a wheel spun at t = {_last(traj, 't_lost'):.2f} s: {ask}.")
+    if _last(traj, "t") < 2.0:
+        return not_yet("the start has not played out yet.", hint="let it run 2 s")
+    return not_yet(
+        f"the wheels gripped again: {ask}, but only for a moment, and the heavy wheels took "
+        "most of the torque.",
+        hint=f"raise Reference speed v towards 3 a_max/K_v = {3 * s.a_max / p.Kv:.2f} m/s",
+    )
+
+
+def _judge_line(traj: Trajectory) -> Verdict:
+    if wrong := _case_wrong(traj, "PID", "ramp"):
+        return wrong
+    p, s = traj.params, traj.params.model
+    if abs(p.speed - reproduce.LINE_SPEED) > 1e-9:
+        return not_yet(f"v = {p.speed:.2f} m/s.", hint="press Paper: PID, line 0.1 m/s")
+    t, ex, stop = traj.state("t"), np.abs(traj.state("err_x")), s.trajectory.duration
+    if t[-1] < stop + 12.0:
+        return not_yet(
+            f"t = {t[-1]:.1f} s; x_d stops at {RAMP_LENGTH:g} m at t = {stop:.0f} s and the "
+            "largest error comes about ten seconds later.",
+            hint=f"let it run past t = {stop + 12:.0f} s (raise the playback speed)",
+        )
+    during, after = float(np.max(ex[t < stop])), float(np.max(ex[t >= stop]))
+    return yes(
+        f"max |e_x| = {1000 * _last(traj, 'max_err_x'):.0f} mm: {1000 * during:.0f} mm during "
+        f"the ramp and {1000 * after:.0f} mm after the stop, against the lecture's \"about "
+        "half a meter\"; the stop's transient adds to the start's ringing."
+    )
+
+
+EXERCISES = (
+    Exercise(
+        "ghost-stays",
+        "Controller model-based, Reference path circle: lower Peak adhesion μ_peak until max "
+        "|radial error| passes 1000 mm while Ghost (ideal rolling): max |radial error| stays "
+        "below 10 mm.",
+        _judge_ghost,
+        "Compare a_max (the ring) with the path's acceleration v²/R.",
+    ),
+    Exercise(
+        "fastest-circle",
+        "Controller model-based, Reference path circle: pick a Peak adhesion μ_peak, then set "
+        "Reference speed v to at least 95 % of v_max and hold the circle for a whole lap with "
+        "max |radial error| below 10 mm.",
+        _judge_fastest,
+        "v_max = √(a_max R) is in the readouts; just above it the wheels turn red.",
+    ),
+    Exercise(
+        "ramp-start",
+        "Controller model-based, Reference path ramp (it starts from rest): raise Reference "
+        "speed v until Traction lost (a wheel spins or skids) at shows a time. The arrow leaves "
+        "the ring long before.",
+        _judge_ramp,
+        "Asking more than a_max for a moment is not enough: the heavy wheels absorb it.",
+    ),
+    Exercise(
+        "paper-line",
+        "Press Paper: PID, line 0.1 m/s and let it run past t = 52 s (x_d stops at t = 40 s); "
+        'compare max |e_x| with the lecture\'s "about half a meter".',
+        _judge_line,
+        "The stop starts a second transient of the under-damped PID.",
     ),
 )
 
@@ -689,13 +833,13 @@ ACTIONS = (
     Action(
         "paper_circle",
         "Paper: model-based, circle 1 m/s",
-        _paper_case("model-based", "circle", 1.0),
+        _paper_case("model-based", "circle", reproduce.CIRCLE_SPEED),
         "Slide 22's circle (radius 2 m)",
     ),
     Action(
         "paper_line",
         "Paper: PID, line 0.1 m/s",
-        _paper_case("PID", "ramp", 0.1),
-        "Slide 22's straight line",
+        _paper_case("PID", "ramp", reproduce.LINE_SPEED),
+        "Slide 22's straight line: x_d ramps to 4 m and holds",
     ),
 )

@@ -207,3 +207,100 @@ def test_bad_arguments():
         PIDController(P, Kp=-1.0)
     with pytest.raises(ValueError, match="period"):
         FigureEight(period=0.0)
+
+
+# ----------------------------------------------------------------------------- live step
+def _fd_torque_jacobian(c, y, ref, z, h=1e-6):
+    cols = []
+    for j in range(6 + c.n_internal):
+        yp, ym, zp, zm = y.copy(), y.copy(), z.copy(), z.copy()
+        if j < 6:
+            yp[j] += h
+            ym[j] -= h
+        else:
+            zp[j - 6] += h
+            zm[j - 6] -= h
+        cols.append((c.torque(yp, ref, zp) - c.torque(ym, ref, zm)) / (2 * h))
+    return np.array(cols).T
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_torque_jacobians_match_finite_differences(seed):
+    rng = np.random.default_rng(seed)
+    plant = PlatformParams(M_p=60.0, I_w=1.7, drag=0.3, drag_rot=0.2)
+    gains = {"Kp": (10.0, 12.0, 14.0), "Kv": (5.0, 6.0, 7.0)}
+    ref = Circle(radius=2.0, speed=1.3, face_velocity=True)(float(rng.uniform(0, 10)))
+    y, z = rng.normal(size=12), rng.normal(size=3)
+    for c in (
+        ModelBasedController(plant, **gains),
+        PIDController(plant, Ki=(0.1, 0.2, 0.3), **gains),
+    ):
+        J = c.torque_jacobian(y, ref, z)
+        np.testing.assert_allclose(
+            J, _fd_torque_jacobian(c, y, ref, z), atol=1e-6 * np.abs(J).max()
+        )
+
+
+def test_ramp_velocity_is_right_continuous():
+    r = Ramp(speed=0.3, duration=2.0)
+    assert r(0.0)[1][0] == 0.3 and r(1.0)[1][0] == 0.3 and r(-0.1)[1][0] == 0.0
+    assert r(2.0)[1][0] == 0.0 and r(2.0 - 1e-12)[1][0] == 0.0  # round-off counts as stopped
+    assert r(2.0 - 1e-6)[1][0] == 0.3 and r(5.0)[0][0] == pytest.approx(0.6)
+
+
+def test_live_step_follows_the_continuous_loop_near_the_traction_limit():
+    """At 0.97 v_max the circle is held (LSODA): the live step at 1/60 s agrees within 1 %;
+    the first-order implicit Euler step with a held controller errs by tens of percent."""
+    mb = ModelBasedController(P)
+    traj = Circle(radius=2.0, speed=0.97 * math.sqrt(0.5 * 0.3 * 9.81 * 2.0))
+    kw = {"t_end": 7.0, "dt": 1 / 60}
+    ref = simulate(mb, traj, "slip", 0.3, method="LSODA", rtol=1e-9, atol=1e-11, **kw)
+    live = simulate(mb, traj, "slip", 0.3, method="live", **kw)
+    old = simulate(mb, traj, "slip", 0.3, **kw)
+    e_ref, e_live, e_old = (r.max_errors()["radial"] for r in (ref, live, old))
+    assert np.abs(ref.lambdas).max() < 0.17 and np.abs(live.lambdas).max() < 0.17
+    assert e_live == pytest.approx(e_ref, rel=0.01)
+    assert abs(e_old / e_ref - 1.0) > 0.2
+
+
+def test_live_step_ramp_stop_and_start_from_rest_match_the_continuous_loop():
+    """A ramp's stop on a step boundary (the reference velocity jumps) and a start from rest
+    (the slip jumps): the live step's slip and errors are the continuous loop's."""
+    plant = PlatformParams(M_p=87.0, I_p=10.55, I_w=3.11)
+    cases = (
+        (PIDController(plant, Kp=31.65, Kv=14.13, Ki=0.8), Ramp(1.925, duration=125 / 60), 0.51),
+        (ModelBasedController(plant), Ramp(0.8, duration=5.0), 0.3),
+    )
+    for c, traj, mu in cases:
+        kw = {"t_end": 3.0, "dt": 1 / 60, "params": plant, "start": "rest"}
+        ref = simulate(c, traj, "slip", mu, method="LSODA", rtol=1e-9, atol=1e-11, **kw)
+        live = simulate(c, traj, "slip", mu, method="live", **kw)
+        lam_ref, lam = np.abs(ref.lambdas).max(), np.abs(live.lambdas).max()
+        assert lam == pytest.approx(lam_ref, rel=0.1, abs=1e-3)
+        assert live.max_errors()["radial"] == pytest.approx(ref.max_errors()["radial"], rel=0.01)
+
+
+def test_substeps_only_where_the_slip_changes_fast():
+    from wmr_lab.physics.control import closed_loop_step, substeps_for
+    from wmr_lab.physics.platform import platform_rhs, rolling_state
+    from wmr_lab.physics.slip import scalable
+
+    mb, crv = ModelBasedController(P), scalable(0.8)
+    circle = Circle(radius=2.0, speed=1.0)
+    y = rolling_state((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), P)
+    for k in range(30):  # let the slip settle on the circle
+        y, _ = closed_loop_step(mb, circle, P, crv, y, np.zeros(0), k / 60, 1 / 60)
+    f = platform_rhs(y, mb.torque(y, circle(0.5)), P, crv)
+    assert substeps_for(y, f, P, 1 / 60) == 2
+    rest = rolling_state((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), P)
+    ramp = Ramp(1.0, duration=4.0)
+    f = platform_rhs(rest, mb.torque(rest, ramp(0.0)), P, crv)
+    assert substeps_for(rest, f, P, 1 / 60) > 8  # from rest the slip jumps
+
+
+def test_ideal_closed_loop_tracks_exactly():
+    mb = ModelBasedController(P)
+    for traj in (Circle(radius=2.0, speed=1.3, face_velocity=True), FigureEight(2.0, 15.0)):
+        r = simulate(mb, traj, "ideal", t_end=10.0, dt=1 / 60, method="live")
+        assert np.abs(r.errors).max() < 1e-6

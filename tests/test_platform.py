@@ -646,3 +646,64 @@ def test_batch_step_bad_arguments():
     with pytest.raises(ValueError, match="dt"):
         platform_step_batch(y, np.zeros((4, 3)), P, c, 0.0)
     assert platform_step_batch(np.zeros((0, 12)), np.zeros((0, 3)), P, c, 0.01).shape == (0, 12)
+
+
+# ----------------------------------------------------------------------------- live-step helpers
+def test_rhs_jacobian_together_equal_the_separate_functions():
+    from wmr_lab.physics.platform import platform_rhs_jacobian
+
+    rng = np.random.default_rng(3)
+    crv = scalable(0.4)
+    for _ in range(5):
+        y, tau = rng.normal(size=12), rng.normal(size=3)
+        f, J = platform_rhs_jacobian(y, tau, P, crv)
+        np.testing.assert_array_equal(f, platform_rhs(y, tau, P, crv))
+        np.testing.assert_array_equal(J, platform_jacobian(y, tau, P, crv))
+        np.testing.assert_array_equal(
+            ideal_rhs(y[:6], tau, P, check=False), ideal_rhs(y[:6], tau, P)
+        )
+
+
+def test_expm_matches_scipy_on_stiff_and_rotating_matrices():
+    from scipy.linalg import expm as scipy_expm
+
+    from wmr_lab.physics.integrate import expm
+
+    rng = np.random.default_rng(4)
+    for scale, stiff in ((0.01, 0.0), (1.0, 0.0), (1.0, 500.0)):  # stiff: decaying modes to -500
+        A = scale * rng.normal(size=(14, 14)) - np.diag(rng.uniform(0.0, stiff, 14))
+        want = scipy_expm(A)
+        np.testing.assert_allclose(expm(A), want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
+    np.testing.assert_allclose(expm(np.zeros((3, 3))), np.eye(3))
+
+
+def test_exponential_euler_is_exact_on_a_stiff_linear_system_and_second_order():
+    from scipy.linalg import expm as scipy_expm
+
+    from wmr_lab.physics.integrate import exponential_euler_step
+
+    A = np.array([[-5000.0, 10.0], [1.0, -2.0]])
+    b = np.array([3.0, -1.0])
+    y0 = np.array([1.0, 2.0])
+    dt = 1 / 60
+    y1 = exponential_euler_step(lambda y: (A @ y + b, A), y0, dt)
+    # exact: y(t) = e^{At} y0 + A^-1 (e^{At} - I) b
+    E = scipy_expm(A * dt)
+    np.testing.assert_allclose(y1, E @ y0 + np.linalg.solve(A, (E - np.eye(2)) @ b), rtol=1e-10)
+
+    def fj(y):  # y' = -y^2 + sin(3 y), nonlinear: the step is second order
+        return np.array([-(y[0] ** 2) + math.sin(3 * y[0])]), np.array(
+            [[-2 * y[0] + 3 * math.cos(3 * y[0])]]
+        )
+
+    def run(n):
+        y = np.array([0.3])
+        for _ in range(n):
+            y = exponential_euler_step(fj, y, 1.0 / n)
+        return y[0]
+
+    ref = solve_ivp(
+        lambda t, y: [-(y[0] ** 2) + math.sin(3 * y[0])], (0, 1), [0.3], rtol=1e-12, atol=1e-14
+    ).y[0, -1]
+    e1, e2 = abs(run(20) - ref), abs(run(40) - ref)
+    assert 3.5 < e1 / e2 < 4.5

@@ -113,3 +113,53 @@ def test_table_printed(results, capsys):
 
     text = format_table(results)
     assert "pid_line_mu0.8" in text and "traction limit" in text and "paper" in text
+
+
+def test_pid_line_ramps_then_holds_as_the_lecture_says(results):
+    """The lecture's ramp "stays at the same place": x_d = 0.1 t up to 4 m, then held. Linear
+    theory (the PID barely slips): e = g(t) - g(t - 40 s), g the third-order ramp response."""
+    import numpy as np
+
+    from wmr_lab.physics.control import pid_ramp_error_linear
+
+    assert "holds" in ASSUMPTIONS["line"] and "stay at the same place" in ASSUMPTIONS["line"]
+    c = _by(results)["pid_line_mu0.8"]
+    assert c["ramp_stop_s"] == pytest.approx(40.0) and c["t_end"] >= 55.0
+    t = np.linspace(0.0, 60.0, 60001)
+    g = pid_ramp_error_linear(t, 0.1, 350.0)
+    e = g - np.where(t >= 40.0, pid_ramp_error_linear(np.maximum(t - 40.0, 0.0), 0.1, 350.0), 0)
+    assert c["max_error_x_during_ramp"] == pytest.approx(np.abs(g[t <= 40.0]).max(), rel=5e-3)
+    assert c["max_error_x"] == pytest.approx(np.abs(e).max(), rel=5e-3)  # 0.652 m
+    assert c["t_max_error_x"] == pytest.approx(t[np.argmax(np.abs(e))], abs=0.1)  # after the stop
+    assert f"{c['max_error_x']:.3f} m" in results["notes"][0]
+
+
+def test_circle_from_rest_note_is_what_the_runs_show(results):
+    """The start asks Kv v = 7.7 m/s^2, above every a_max; at 0.8 the slip passes the peak only
+    for a moment (the circle is tracked), on the slippery surfaces the wheels spin for good."""
+    by = _by(results)
+    kv_v = 2 * 15**0.5 * reproduce.CIRCLE_SPEED
+    for mu in MU_PEAKS:
+        assert kv_v > results["traction_limit"][str(mu)]["a_max"]
+    fast = by["model_based_circle_rest_mu0.8"]
+    assert not fast["lost"] and 0.17 < fast["max_abs_slip"] < 1.0
+    assert fast["max_error_radial"] < 0.05
+    assert (
+        by["model_based_circle_rest_mu0.2"]["lost"] and by["model_based_circle_rest_mu0.08"]["lost"]
+    )
+    note = results["notes"][-1]
+    assert "mu 0.8: tracked" in note and "mu 0.2: lost" in note and "more than every a_max" in note
+
+
+def test_markdown_table(results):
+    """The live lab's Paper figures task shows this table."""
+    from wmr_lab.physics.reproduce import format_markdown
+
+    md = format_markdown(results)
+    rows = [ln for ln in md.splitlines() if ln.startswith(("| PID line", "| MB circle"))]
+    assert len(rows) == 6
+    line = _by(results)["pid_line_mu0.8"]
+    assert "x ≈ 0.5, y ≈ 0.2" in rows[0] and f"| {line['max_error_x']:.3g} |" in rows[0]
+    assert "(lost)" in rows[5] and "radial ≈ 1.7" in rows[5] and "(lost)" not in rows[3]
+    assert f"- circle: {ASSUMPTIONS['circle']}" in md and "nothing cached" in md
+    assert "stays at the same place" in md and "at 0.95 v_max held, at 1.05 v_max lost" in md

@@ -38,6 +38,12 @@ Reference trajectories (each ``traj(t) -> (X_d, X_d', X_d'')``, arrays of 3): :c
 :class:`FigureEight` (lemniscate of Gerono).
 
 :func:`simulate` closes the loop on the slip plant or the ideal-rolling plant.
+:func:`closed_loop_step` (slip plant or ideal rolling) is one step of the closed loop that is
+accurate at the live frame period 1/60 s (``simulate(method="live")`` runs it): a
+tracked circle's errors are tenths of a millimetre, and the first-order linearly implicit
+Euler step with a sampled-and-held controller overstates them tenfold at 1/60 s (its error,
+about 2 mm, is of order dt); the exponential step agrees with the continuous closed loop
+(LSODA) within about 1 %, also near the traction limit and at a start from rest (tests).
 """
 
 from __future__ import annotations
@@ -50,7 +56,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from wmr_lab.physics._validate import finite
-from wmr_lab.physics.integrate import integrate_reference
+from wmr_lab.physics.integrate import exponential_euler_step, integrate_reference, rk4_step
 from wmr_lab.physics.omni import body_to_world, world_to_body
 from wmr_lab.physics.platform import (
     PlatformParams,
@@ -58,10 +64,11 @@ from wmr_lab.physics.platform import (
     ideal_step,
     platform_jacobian,
     platform_rhs,
+    platform_rhs_jacobian,
     platform_step,
     rolling_state,
 )
-from wmr_lab.physics.slip import scalable, slip_ratio_regularised
+from wmr_lab.physics.slip import scalable, slip_ratio_regularised, slip_ratio_regularised_grad
 
 __all__ = [
     "KP_DEFAULT",
@@ -74,6 +81,7 @@ __all__ = [
     "ModelBasedController",
     "SimResult",
     "simulate",
+    "closed_loop_step",
     "pid_damping",
     "pid_ramp_error_linear",
     "world_rates",
@@ -84,6 +92,7 @@ KV_DEFAULT = 2.0 * math.sqrt(KP_DEFAULT)
 KI_DEFAULT = 0.1
 
 Ref = tuple[np.ndarray, np.ndarray, np.ndarray]
+_KINK_TOL = 1e-9  # s: a time this close to a ramp's start or stop counts as past it
 
 
 _finite = finite
@@ -109,7 +118,10 @@ class Ramp:
     """Straight line at constant speed (slide 22, top figure): the "ramp" x_d(t).
 
     ``X_d(t) = (start + speed * s(t) * (cos direction, sin direction), heading)`` with
-    ``s = clip(t - t_start, 0, duration)`` (duration None: the ramp never stops).
+    ``s = clip(t - t_start, 0, duration)`` (duration None: the ramp never stops).  The
+    velocity is right-continuous: ``speed`` from t_start on, zero from the stop on (a
+    step's controller, evaluated at the step's start, sees what follows); a time within
+    1 ns of the start or the stop counts as past it (a step grid's round-off).
     speed [m/s] >= 0, direction [rad] in the world frame, heading [rad] held constant.
     """
 
@@ -130,7 +142,7 @@ class Ramp:
 
     def __call__(self, t: float) -> Ref:
         s = t - self.t_start
-        moving = s > 0.0 and (self.duration is None or s < self.duration)
+        moving = s >= -_KINK_TOL and (self.duration is None or s < self.duration - _KINK_TOL)
         s = min(max(s, 0.0), math.inf if self.duration is None else self.duration)
         c, sn = math.cos(self.direction), math.sin(self.direction)
         X = np.array(
@@ -229,47 +241,80 @@ class FigureEight:
 # ----------------------------------------------------------------------------- controllers
 
 
-def _rot_to_body(psi: float, ax: float, ay: float) -> tuple[float, float]:
-    """World vector -> body frame, Rot(-psi) (same as :func:`wmr_lab.physics.omni.world_to_body`,
-    inlined without its argument checks for the control hot path)."""
-    c, s = math.cos(psi), math.sin(psi)
-    return c * ax + s * ay, -s * ax + c * ay
+def _floats(a) -> list[float]:
+    """A state, reference or gain vector as a list of floats (the control hot path works on
+    Python floats: 3-vectors in numpy cost more in call overhead than in arithmetic)."""
+    return a.tolist() if isinstance(a, np.ndarray) else [float(x) for x in a]
 
 
-def _errors(y: np.ndarray, ref: Ref) -> tuple[np.ndarray, np.ndarray]:
-    """World-frame e = X_d - X (psi wrapped) and e' = X_d' - X'."""
-    Xd, Xd_dot, _ = ref
+def _errors(y: list[float], ref: Ref) -> tuple[list[float], list[float], float, float]:
+    """World-frame e = X_d - X (psi wrapped), e' = X_d' - X', and cos psi, sin psi."""
+    X, V = _floats(ref[0]), _floats(ref[1])
     psi, u, v = y[2], y[3], y[4]
     c, s = math.cos(psi), math.sin(psi)
-    e = np.array([Xd[0] - y[0], Xd[1] - y[1], _wrap(Xd[2] - psi)])
-    ed = np.array([Xd_dot[0] - (c * u - s * v), Xd_dot[1] - (s * u + c * v), Xd_dot[2] - y[5]])
-    return e, ed
+    e = [X[0] - y[0], X[1] - y[1], _wrap(X[2] - psi)]
+    return e, [V[0] - (c * u - s * v), V[1] - (s * u + c * v), V[2] - y[5]], c, s
 
 
-def _gains(name: str, value) -> np.ndarray:
+def _mat_vec(rows, x) -> list[float]:
+    return [r[0] * x[0] + r[1] * x[1] + r[2] * x[2] for r in rows]
+
+
+def _pd_jacobian(y: list[float], c: float, s: float, kp, kv) -> list[list[float]]:
+    """d(Kv e' + Kp e)/d(x, y, psi, u, v, omega), 3 x 6 (world frame): e = X_d - X gives
+    -Kp on the pose; e' = X_d' - Rot(psi) (u, v, omega) gives d e'/d psi = (y', -x', 0) and
+    d e'/d(u, v, omega) = -Rot(psi)."""
+    xd, yd = c * y[3] - s * y[4], s * y[3] + c * y[4]
+    return [
+        [-kp[0], 0.0, kv[0] * yd, -kv[0] * c, kv[0] * s, 0.0],
+        [0.0, -kp[1], -kv[1] * xd, -kv[1] * s, -kv[1] * c, 0.0],
+        [0.0, 0.0, -kp[2], 0.0, 0.0, -kv[2]],
+    ]
+
+
+def _to_body_jacobian(G, vec, c: float, s: float) -> list[list[float]]:
+    """d/d(state) of (Rot(-psi) vec[:2], vec[2]) given G = d vec/d(state) (3 x n): the
+    rotated G plus, in the psi column, the derivative of Rot(-psi)."""
+    out = [
+        [c * a + s * b for a, b in zip(G[0], G[1], strict=True)],
+        [-s * a + c * b for a, b in zip(G[0], G[1], strict=True)],
+        list(G[2]),
+    ]
+    out[0][2] += -s * vec[0] + c * vec[1]
+    out[1][2] += -c * vec[0] - s * vec[1]
+    return out
+
+
+def _gains(name: str, value) -> tuple[float, float, float]:
     a = np.asarray(value, dtype=float)
     if a.ndim == 0:
         a = np.full(3, float(a))
     if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(a < 0.0):
         raise ValueError(f"{name} must be a number or 3 numbers >= 0 (x, y, psi), got {value!r}")
-    return a
+    x, y, z = (float(g) for g in a)
+    return (x, y, z)
 
 
 @dataclass(frozen=True)
 class _Gains:
     """What both controllers share: the robot model ``params`` and per-axis gains, each of
-    ``_GAINS`` checked once into an array ``_<gain>`` (3 entries: x, y, psi)."""
+    ``_GAINS`` checked once into a float triple ``_<gain>`` (x, y, psi), and the rows of
+    ``R^-T`` and ``M*`` as float tuples."""
 
     _GAINS: ClassVar[tuple[str, ...]] = ("Kp", "Kv")
     params: PlatformParams = field(default_factory=PlatformParams)
     Kp: float | tuple[float, float, float] = KP_DEFAULT
     Kv: float | tuple[float, float, float] = KV_DEFAULT
-    _Kp: np.ndarray = field(init=False, repr=False, compare=False)
-    _Kv: np.ndarray = field(init=False, repr=False, compare=False)
+    _Kp: tuple[float, float, float] = field(init=False, repr=False, compare=False)
+    _Kv: tuple[float, float, float] = field(init=False, repr=False, compare=False)
+    _rows: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for nm in self._GAINS:
             object.__setattr__(self, "_" + nm, _gains(nm, getattr(self, nm)))
+        m = self.params.mats
+        rows = tuple(tuple(tuple(_floats(r)) for r in a) for a in (m.R_invT, m.M_star))
+        object.__setattr__(self, "_rows", (*rows, tuple(_floats(m.drag))))
 
 
 @dataclass(frozen=True)
@@ -285,20 +330,31 @@ class PIDController(_Gains):
     Ki: float | tuple[float, float, float] = KI_DEFAULT
     n_internal: int = field(default=3, init=False)
     name: str = field(default="pid", init=False)
-    _Ki: np.ndarray = field(init=False, repr=False, compare=False)
+    _Ki: tuple[float, float, float] = field(init=False, repr=False, compare=False)
 
     def torque(self, state, ref: Ref, internal) -> np.ndarray:
         """Wheel torques [N m] for a plant state (6 or 12 entries), a reference and the
         error integral ``internal`` (3)."""
-        y = np.asarray(state, dtype=float)
-        e, ed = _errors(y, ref)
-        Fw = self._Kv * ed + self._Kp * e + self._Ki * np.asarray(internal, dtype=float)
-        fx, fy = _rot_to_body(y[2], Fw[0], Fw[1])
-        return self.params.mats.R_invT @ np.array([fx, fy, Fw[2]])
+        e, ed, c, s = _errors(_floats(state), ref)
+        z, kp, kv, ki = _floats(internal), self._Kp, self._Kv, self._Ki
+        F = [kv[k] * ed[k] + kp[k] * e[k] + ki[k] * z[k] for k in range(3)]
+        fb = (c * F[0] + s * F[1], -s * F[0] + c * F[1], F[2])  # Rot(-psi): body frame
+        return np.array(_mat_vec(self._rows[0], fb))
+
+    def torque_jacobian(self, state, ref: Ref, internal) -> np.ndarray:
+        """d torque / d(x, y, psi, u, v, omega, z_1, z_2, z_3), 3 x 9 (analytic)."""
+        y = _floats(state)
+        e, ed, c, s = _errors(y, ref)
+        z, kp, kv, ki = _floats(internal), self._Kp, self._Kv, self._Ki
+        F = [kv[k] * ed[k] + kp[k] * e[k] + ki[k] * z[k] for k in range(3)]
+        G = _pd_jacobian(y, c, s, kp, kv)
+        for k in range(3):
+            G[k] += [ki[k] if j == k else 0.0 for j in range(3)]
+        return self.params.mats.R_invT @ np.array(_to_body_jacobian(G, F, c, s))
 
     def internal_rate(self, state, ref: Ref) -> np.ndarray:
         """d/dt of the internal state: the world-frame pose error ``X_d - X``."""
-        return _errors(np.asarray(state, dtype=float), ref)[0]
+        return np.array(_errors(_floats(state), ref)[0])
 
 
 @dataclass(frozen=True)
@@ -315,21 +371,45 @@ class ModelBasedController(_Gains):
 
     def body_acceleration(self, state, ref: Ref) -> np.ndarray:
         """Desired q_b' = (Rot(-psi) tau'[:2] + omega (v, -u), tau'[2])."""
-        y = np.asarray(state, dtype=float)
-        e, ed = _errors(y, ref)
-        acc = ref[2] + self._Kv * ed + self._Kp * e
-        ax, ay = _rot_to_body(y[2], acc[0], acc[1])
-        u, v, om = y[3], y[4], y[5]
-        return np.array([ax + om * v, ay - om * u, acc[2]])
+        y = _floats(state)
+        e, ed, c, s = _errors(y, ref)
+        A, kp, kv = _floats(ref[2]), self._Kp, self._Kv
+        acc = [A[k] + kv[k] * ed[k] + kp[k] * e[k] for k in range(3)]
+        ax, ay = c * acc[0] + s * acc[1], -s * acc[0] + c * acc[1]  # Rot(-psi)
+        return np.array([ax + y[5] * y[4], ay - y[5] * y[3], acc[2]])
 
     def torque(self, state, ref: Ref, internal=None) -> np.ndarray:
         """Wheel torques [N m]: ``[alpha] tau' + beta`` with the body-frame tau'."""
-        y = np.asarray(state, dtype=float)
+        y = _floats(state)
+        R_invT, M_star, d = self._rows
+        u, v, om, Mp = y[3], y[4], y[5], self.params.M_p
+        beta = (-Mp * om * v + d[0] * u, Mp * om * u + d[1] * v, d[2] * om)
+        g = _mat_vec(M_star, self.body_acceleration(state, ref).tolist())
+        return np.array(_mat_vec(R_invT, (g[0] + beta[0], g[1] + beta[1], g[2] + beta[2])))
+
+    def torque_jacobian(self, state, ref: Ref, internal=None) -> np.ndarray:
+        """d torque / d(x, y, psi, u, v, omega), 3 x 6 (analytic; for the body acceleration
+        of :meth:`body_acceleration` as written here)."""
+        y = _floats(state)
+        e, ed, c, s = _errors(y, ref)
+        A, kp, kv = _floats(ref[2]), self._Kp, self._Kv
+        acc = [A[k] + kv[k] * ed[k] + kp[k] * e[k] for k in range(3)]
+        G = _to_body_jacobian(_pd_jacobian(y, c, s, kp, kv), acc, c, s)
+        u, v, om, Mp = y[3], y[4], y[5], self.params.M_p
+        d = self._rows[2]
+        G[0][4] += om  # omega (v, -u) and beta = (-Mp om v + d u, Mp om u + d v, d om)
+        G[0][5] += v
+        G[1][3] -= om
+        G[1][5] -= u
         m = self.params.mats
-        u, v, om = y[3], y[4], y[5]
-        Mp = self.params.M_p
-        beta_in = np.array([-Mp * om * v, Mp * om * u, 0.0]) + m.drag * y[3:6]
-        return m.R_invT @ (m.M_star @ self.body_acceleration(y, ref) + beta_in)
+        dbeta = np.array(
+            [
+                [0, 0, 0, d[0], -Mp * om, -Mp * v],
+                [0, 0, 0, Mp * om, d[1], Mp * u],
+                [0, 0, 0, 0, 0, d[2]],
+            ]
+        )
+        return m.R_invT @ (m.M_star @ np.array(G) + dbeta)
 
     def internal_rate(self, state, ref: Ref) -> np.ndarray:
         return np.zeros(0)
@@ -393,6 +473,93 @@ def pid_ramp_error_linear(
 
 
 # ----------------------------------------------------------------------------- simulation
+
+
+def closed_loop_step(controller, trajectory, params, curve, y, z, t: float, dt: float):
+    """One step ``dt`` of the controller closing the loop on the slip plant (slide 20) or,
+    with ``curve=None``, on the ideal-rolling plant (slide 21); the controller is evaluated
+    continuously (not sampled and held).
+
+    Slip plant (stiff): exponential Rosenbrock-Euler substeps
+    (:func:`wmr_lab.physics.integrate.exponential_euler_step`) on the closed loop
+    ``w = (y, z, t)``, whose Jacobian is the analytic plant Jacobian plus the controller's
+    coupling (analytic, :meth:`torque_jacobian`; a one-sided difference in t).  Exact for the
+    linearised loop, so the fast slip modes (eigenvalues to -25000 1/s) are followed without
+    the numerical lag of an implicit Euler step; order 2.  Two substeps of dt/2, more where a
+    slip ratio changes fast (:func:`substeps_for`).
+
+    Ideal plant (not stiff): one classical RK4 step of the closed loop, order 4 (a ramp's stop
+    on the step's end is seen by the last stage only, a local error of a few micrometres).
+
+    ``y``: 12-entry (6 for ideal rolling) plant state, ``z``: the controller's internal state,
+    ``t``: time [s].  Returns ``(y, z)`` at ``t + dt``.
+    """
+    nz, ny = controller.n_internal, len(y)
+    w0 = np.concatenate((y, z, [t]))
+    if curve is None:
+
+        def f(w: np.ndarray) -> np.ndarray:
+            yy, zz = w[:ny], w[ny : ny + nz]
+            ref = trajectory(float(w[-1]))
+            tau = controller.torque(yy, ref, zz)
+            rates = (ideal_rhs(yy, tau, params, check=False), controller.internal_rate(yy, ref))
+            return np.concatenate((*rates, [1.0]))
+
+        w = rk4_step(f, w0, dt)
+        return w[:ny], w[ny : ny + nz]
+    inv_iw = 1.0 / params.mats.I_w
+
+    def fj(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        yy, zz, tt = w[:12], w[12 : 12 + nz], float(w[-1])
+        ref = trajectory(tt)
+        tau = controller.torque(yy, ref, zz)
+        fp, Jp = platform_rhs_jacobian(yy, tau, params, curve, check=False)
+        rate = controller.internal_rate(yy, ref)
+        n = w.size
+        f = np.concatenate((fp, rate, [1.0]))
+        J = np.zeros((n, n))
+        J[:12, :12] = Jp
+        # the controller's coupling: analytic in the pose, velocities and integral; in t a
+        # one-sided difference, on the side where the reference's velocity does not jump
+        dtau = controller.torque_jacobian(yy, ref, zz)
+        J[9:12, :6] += inv_iw[:, None] * dtau[:, :6]
+        J[9:12, 12 : 12 + nz] += inv_iw[:, None] * dtau[:, 6:]
+        h = 1e-7 * max(1.0, abs(tt))
+        sides = [(trajectory(tt + d), d) for d in (h, -h)]
+        r_h, d = min(sides, key=lambda rd: float(np.abs(rd[0][1] - ref[1]).sum()))
+        J[9:12, -1] = inv_iw * (controller.torque(yy, r_h, zz) - tau) / d
+        if nz:  # PID: z' = e = X_d - X
+            J[12:15, :3] = -np.eye(3)
+            J[12:15, -1] = (r_h[0] - ref[0]) / d
+        return f, J
+
+    first = fj(w0)
+    n = substeps_for(y, first[0], params, dt)
+    w = exponential_euler_step(lambda _: first, w0, dt / n)
+    for _ in range(n - 1):
+        w = exponential_euler_step(fj, w, dt / n)
+    return w[:ny], w[ny : ny + nz]
+
+
+SUBSTEP_SLIP = 0.02  # largest change of a wheel's slip ratio per substep (predicted)
+
+
+def substeps_for(y, f, params, dt: float) -> int:
+    """Substeps for a step dt of the slip plant: 2, or more where a slip ratio changes fast
+    (predicted from the rates ``f`` at the step's start: d lambda/dt = dlambda/dtheta_dot
+    theta_dot'' + dlambda/dv v_i'), so that it changes by at most SUBSTEP_SLIP per substep
+    (at most 64).  That happens where the slip builds up at once, from rest above all: the
+    wheels spin up before the platform moves, and near standstill the slip ratio, a ratio of
+    small speeds, jumps; a step of dt/2 there misses the slip's peak."""
+    R, r, eps = params.fast[0], params.r, params.eps
+    q, qd = y[3:6].tolist(), f[3:6].tolist()
+    rate = 0.0
+    for i in range(3):
+        v_i = r * (R[i][0] * q[0] + R[i][1] * q[1] + R[i][2] * q[2])
+        a_i = r * (R[i][0] * qd[0] + R[i][1] * qd[1] + R[i][2] * qd[2])
+        _, dl_td, dl_v = slip_ratio_regularised_grad(float(y[9 + i]), v_i, r, eps)
+        rate = max(rate, abs(dl_td * float(f[9 + i]) + dl_v * a_i))
+    return int(min(64, max(2, math.ceil(rate * dt / SUBSTEP_SLIP))))
 
 
 @dataclass(frozen=True)
@@ -479,7 +646,8 @@ def simulate(
     method: a fixed-step scheme -- the controller is sampled every ``dt`` and its torque held
     (zero-order hold) over ``substeps`` plant steps of ``dt/substeps``: "linear_implicit_euler"
     (default), "rk4", "euler" (on the ideal plant "linear_implicit_euler" means RK4, the
-    model not being stiff) -- or a continuous solve of the closed loop (controller evaluated
+    model not being stiff); "live": :func:`closed_loop_step` every ``dt`` (the live
+    lab's step) -- or a continuous solve of the closed loop (controller evaluated
     continuously, state augmented with the error integral and time) with
     ``integrate_reference``: "LSODA", "Radau", "BDF" (stiff; with the analytic plant
     Jacobian on the slip plant) or "DOP853", "RK45" (explicit; for the ideal plant) at
@@ -546,9 +714,9 @@ def simulate(
         Z = W[:, ns : ns + nz]
         t = tt
     else:
-        if method not in ("linear_implicit_euler", "rk4", "euler"):
+        if method not in ("linear_implicit_euler", "rk4", "euler", "live"):
             raise ValueError(
-                "method must be 'linear_implicit_euler', 'rk4', 'euler' or one of "
+                "method must be 'linear_implicit_euler', 'rk4', 'euler', 'live' or one of "
                 f"{CONTINUOUS_METHODS}, got {method!r}"
             )
         Y = np.empty((n + 1, ns))
@@ -566,6 +734,11 @@ def simulate(
             if k == n:
                 break
             h = t[k + 1] - t[k]
+            if method == "live":
+                c = crv if plant == "slip" else None
+                y, z = closed_loop_step(controller, trajectory, p, c, y, z, t[k], h)
+                Y[k + 1], Z[k + 1] = y, z
+                continue
             z = z + h * controller.internal_rate(y, ref)
             hs = h / substeps
             for _ in range(substeps):

@@ -11,6 +11,10 @@ array; no function mutates its input.
   ``y+ = y + (I - dt J)^-1 dt f(y)`` with J = df/dy at y; order 1, L-stable on linear
   problems, one linear solve per step and no iteration: the choice for live stepping at
   60 Hz on the stiff slip dynamics.
+* :func:`exponential_euler_step` -- exponential Rosenbrock-Euler,
+  ``y+ = y + dt phi_1(dt J) f(y)``: order 2, exact for linear autonomous systems however
+  stiff (no stability limit and no numerical lag of fast modes); ``phi_1`` from the matrix
+  exponential (:func:`expm`) of an augmented matrix.
 * :func:`integrate_fixed` -- runs any of these on a fixed grid.
 * :func:`integrate_reference` -- ``scipy.integrate.solve_ivp`` (Radau or LSODA) at tight
   tolerances: the reference for offline runs and for convergence tests.
@@ -30,6 +34,8 @@ __all__ = [
     "rk4_step",
     "linear_implicit_euler_step",
     "numerical_jacobian",
+    "expm",
+    "exponential_euler_step",
     "integrate_fixed",
     "integrate_reference",
 ]
@@ -67,6 +73,49 @@ def linear_implicit_euler_step(f: Rhs, jac: Jac, y: np.ndarray, dt: float) -> np
 
 
 linear_implicit_euler_step.needs_jac = True  # type: ignore[attr-defined]  # read by integrators
+
+
+def expm(A: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring with the [6/6] Pade approximant.
+
+    ``A / 2^s`` is brought to 1-norm <= 0.5, where the [6/6] Pade approximant's truncation
+    error is below 1e-16 (Higham, *SIAM J. Matrix Anal. Appl.* 26, 2005: theta_6 = 0.54), and
+    the result is squared s times.  For the small dense matrices of a live step (about
+    16 x 16), several times cheaper than ``scipy.linalg.expm``, which picks among Pade
+    degrees by norm estimates.
+    """
+    A = np.asarray(A, dtype=float)
+    nrm = float(np.abs(A).sum(axis=0).max()) if A.size else 0.0
+    s = max(0, math.ceil(math.log2(nrm / 0.5))) if nrm > 0.5 else 0
+    X = A / 2.0**s
+    X2 = X @ X
+    X4 = X2 @ X2
+    eye = np.eye(A.shape[0])
+    U = X @ (0.5 * eye + X2 / 66.0 + X4 / 15840.0)
+    V = eye + (5.0 / 44.0) * X2 + X4 / 792.0 + (X4 @ X2) / 665280.0
+    E = np.linalg.solve(V - U, V + U)
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+def exponential_euler_step(
+    fj: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], y: np.ndarray, dt: float
+) -> np.ndarray:
+    """Exponential Rosenbrock-Euler step ``y+ = y + dt phi_1(dt J) f(y)``, ``phi_1(z) =
+    (e^z - 1) / z``, for ``fj(y) -> (f(y), J(y))``.
+
+    Order 2 (with the exact Jacobian; Hochbruck, Ostermann & Schweitzer, *SIAM J. Numer.
+    Anal.* 47, 2009); exact for ``y' = J y + b``, so a stiff mode is neither amplified nor
+    damped or delayed wrongly, whatever ``dt J``.  ``phi_1(dt J) dt f`` is the last column of
+    the exponential of ``[[dt J, dt f], [0, 0]]``.
+    """
+    f, J = fj(np.asarray(y, dtype=float))
+    n = f.size
+    A = np.zeros((n + 1, n + 1))
+    A[:n, :n] = dt * np.asarray(J, dtype=float)
+    A[:n, n] = dt * np.asarray(f, dtype=float)
+    return y + expm(A)[:n, n]
 
 
 def numerical_jacobian(f: Rhs, y: np.ndarray, h: float = 1e-7) -> np.ndarray:

@@ -93,6 +93,7 @@ __all__ = [
     "PlatformParams",
     "platform_rhs",
     "platform_jacobian",
+    "platform_rhs_jacobian",
     "platform_step",
     "platform_step_batch",
     "ideal_rhs",
@@ -426,12 +427,22 @@ def platform_jacobian(state, tau, params: PlatformParams, curve) -> np.ndarray:
     lambda is clipped), ``dv_i = r R_i . dq_b``, the derivative of ``omega Q q_b`` and of the
     world-frame pose rates w.r.t. psi and q_b.  The Jacobian does not depend on tau.
     """
-    yl = _state12(state).tolist()
-    _, _, (Jqq, Jqt, Jtq, Jtt) = _dyn6(yl, _torque(tau).tolist(), params, curve, True)
-    _, _, c, s, dx_dpsi = _pose_rate(yl)
+    return platform_rhs_jacobian(state, tau, params, curve)[1]
+
+
+def platform_rhs_jacobian(
+    state, tau, params: PlatformParams, curve, *, check: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`platform_rhs` and :func:`platform_jacobian` together, from one evaluation of
+    the contact forces (``check=False`` skips the argument checks, for a hot loop)."""
+    yl = (_state12(state) if check else state).tolist()
+    qd, td, (Jqq, Jqt, Jtq, Jtt) = _dyn6(
+        yl, (_torque(tau) if check else tau).tolist(), params, curve, True
+    )
+    xd, yd, c, s, dx_dpsi = _pose_rate(yl)
     J = np.zeros((12, 12))
     J[0, 2] = dx_dpsi
-    J[1, 2] = c * yl[3] - s * yl[4]
+    J[1, 2] = xd
     J[0, 3], J[0, 4] = c, -s
     J[1, 3], J[1, 4] = s, c
     J[2, 5] = 1.0
@@ -440,7 +451,7 @@ def platform_jacobian(state, tau, params: PlatformParams, curve) -> np.ndarray:
     J[9:12, 3:6] = Jtq
     J[9:12, 9:12] = np.diag(Jtt)
     J[6, 9] = J[7, 10] = J[8, 11] = 1.0
-    return J
+    return np.array([xd, yd, yl[5], *qd, *yl[9:12], *td]), J
 
 
 def _solve3(A, b):
@@ -690,13 +701,14 @@ def platform_step_batch(states, taus, params: PlatformParams, curve, dt: float) 
 # ----------------------------------------------------------------------------- ideal rolling
 
 
-def ideal_rhs(state, tau, params: PlatformParams) -> np.ndarray:
+def ideal_rhs(state, tau, params: PlatformParams, *, check: bool = True) -> np.ndarray:
     """Ideal-rolling model (slide 21): ``M* q_b' + omega Q q_b = R^T tau - D q_b``.
 
     State (x, y, psi, u, v, omega); M* = M + R^T I R; wheel rates follow as R q_b.
+    ``check=False`` skips the argument checks (a hot loop that passes checked float arrays).
     """
-    y = _state6(state)
-    t = _torque(tau)
+    y = _state6(state) if check else state
+    t = _torque(tau) if check else tau
     m = params.mats
     u, v, om = y[3], y[4], y[5]
     cor = np.array([-params.M_p * om * v, params.M_p * om * u, 0.0])
@@ -734,9 +746,10 @@ def rolling_state(pose, q_b, params: PlatformParams, theta=(0.0, 0.0, 0.0)) -> n
 # ----------------------------------------------------------------------------- readouts
 
 
-def slip_ratios(state, params: PlatformParams) -> np.ndarray:
-    """lambda_1..3 (regularised slip ratio of each wheel; slide 17)."""
-    y = _state12(state)
+def slip_ratios(state, params: PlatformParams, *, check: bool = True) -> np.ndarray:
+    """lambda_1..3 (regularised slip ratio of each wheel; slide 17); ``check=False`` skips the
+    argument check (a hot loop)."""
+    y = _state12(state) if check else state
     vc = params.r * (params.mats.R @ y[3:6])
     return np.array(
         [

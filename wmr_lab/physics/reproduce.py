@@ -6,6 +6,16 @@ and 0.08 on the slip model of :mod:`wmr_lab.physics.platform`, prints the maximu
 errors beside the paper's (about 0.5 m and 0.2 m for the PID line, about 1.7 m radial for the
 circle), and writes every case with the assumptions used as JSON.
 
+The straight line is the lecture's: "X_d to go up in a ramp like this and stay at the same
+place" (slide 22), so x_d ramps to :data:`LINE_LENGTH` = 4 m at 0.1 m/s and then holds, and
+the run lasts 60 s, past the error's largest peak about ten seconds after the stop.  It is
+the same run as the live lesson's **Paper: PID, line 0.1 m/s** case (lessons/slip_control.py;
+a test checks that both give the same maximum x error).  The under-damped PID (zeta = 0.053)
+lags 0.44 m behind during the ramp; the stop starts a second transient that adds to the
+first one's ringing: max x error 0.65 m.  An unbounded ramp would never stop and would
+give only the first peak, 0.44 m.  The lecture gives neither the ramp's length
+nor its speed: other lengths at 0.1 m/s give between 0.44 and 0.86 m.
+
 The paper leaves open the ramp speed, the circle speed, the start state and the curve shape;
 :data:`ASSUMPTIONS` states the choices made here.  Besides the paper's six cases it runs the
 cross cases (model-based on the line, PID on the circle: the same-trajectory comparison),
@@ -15,8 +25,10 @@ line, and a check of the traction limit (the circle just below and just above th
 
 Integration: the closed loop (plant + continuously evaluated controller + PID integral) is
 solved with LSODA (``wmr_lab.physics.integrate.integrate_reference``) at rtol 1e-6, atol 1e-8, with
-the analytic plant Jacobian; output every 0.02 s.  The fixed-step linearly implicit Euler
-with a sampled controller converges to the same numbers as dt -> 0 (tests).
+the analytic plant Jacobian; output every 0.02 s.  The live lesson's step
+(``wmr_lab.physics.control.closed_loop_step``) agrees with it to about 1 % at 1/60 s, and the
+fixed-step linearly implicit Euler with a sampled controller converges to it as dt -> 0
+(tests).
 """
 
 from __future__ import annotations
@@ -42,7 +54,17 @@ from wmr_lab.physics.control import (
 from wmr_lab.physics.platform import PlatformParams, traction_limit
 from wmr_lab.physics.slip import scalable
 
-__all__ = ["ASSUMPTIONS", "MU_PEAKS", "PAPER", "run", "format_table", "main"]
+__all__ = [
+    "ASSUMPTIONS",
+    "MU_PEAKS",
+    "PAPER",
+    "paper_line_ramp",
+    "paper_line",
+    "run",
+    "format_table",
+    "format_markdown",
+    "main",
+]
 
 MU_PEAKS: tuple[float, ...] = (0.8, 0.2, 0.08)
 
@@ -65,9 +87,10 @@ ASSUMPTIONS = {
     "so its peak is mu_peak (wmr_lab.physics.slip.scalable); lambda* = 0.170 for every mu_peak",
     "slip_eps": "slip-ratio regularisation eps = 0.1 rad/s (matters only near standstill)",
     "drag": "none",
-    "line": "ramp x_d = v t along +X (the mirror axis of the wheel layout), y_d = 0, "
-    "psi_d = 0, v = 0.1 m/s, from rest at the origin, 30 s (the first, largest error peak "
-    "is at about 7.5 s)",
+    "line": "x_d ramps along +X (the mirror axis of the wheel layout) at v = 0.1 m/s to 4 m "
+    "and then holds (the lecture: 'a ramp ... and stay at the same place'), y_d = 0, "
+    "psi_d = 0, from rest at the origin, 60 s (error peaks at about 7.3 s during the ramp "
+    "and 49.6 s, after the stop at 40 s)",
     "circle": "radius 2 m, centre (0, 2), start at the origin moving along +X, counter-"
     "clockwise, speed 1.0 m/s (one lap = 4 pi s = 12.6 s, the run length), heading held "
     "at psi_d = 0 (the platform translates)",
@@ -81,12 +104,26 @@ ASSUMPTIONS = {
 }
 
 LINE_SPEED = 0.1
-LINE_T_END = 30.0
+LINE_LENGTH = 4.0
+LINE_T_END = 60.0
 CIRCLE_RADIUS = 2.0
 CIRCLE_SPEED = 1.0
 CIRCLE_T_END = 2.0 * math.pi * CIRCLE_RADIUS / CIRCLE_SPEED
 DT_OUT = 0.02
 RTOL, ATOL = 1e-6, 1e-8
+
+
+def paper_line_ramp(direction: float = 0.0) -> Ramp:
+    """The lecture's straight line: x_d ramps at LINE_SPEED to LINE_LENGTH, then holds."""
+    return Ramp(speed=LINE_SPEED, direction=direction, duration=LINE_LENGTH / LINE_SPEED)
+
+
+def paper_line(mu: float = 0.8) -> dict:
+    """The PID on the lecture's straight line (slide 22), one case of :func:`run`."""
+    p = PlatformParams()
+    return _run_case(
+        f"pid_line_mu{mu}", "paper", PIDController(p), paper_line_ramp(), mu, LINE_T_END, "rest"
+    )
 
 
 def _run_case(name, kind, controller, trajectory, mu, t_end, start, params=None, extra=None):
@@ -127,6 +164,11 @@ def _run_case(name, kind, controller, trajectory, mu, t_end, start, params=None,
         "t_radial_over_0.1m": float(res.t[big[0]]) if len(big) else None,
         "wall_time_s": wall,
     }
+    if isinstance(trajectory, Ramp) and trajectory.duration is not None:
+        ex = np.abs(res.errors[:, 0])
+        out["max_error_x_during_ramp"] = float(ex[res.t <= trajectory.duration].max())
+        out["t_max_error_x"] = float(res.t[np.argmax(ex)])
+        out["ramp_stop_s"] = trajectory.duration
     if extra:
         out.update(extra)
     return out
@@ -150,7 +192,7 @@ def run(progress: Callable[[float, str], None] | None = None) -> dict:
     p = PlatformParams()
     pid = PIDController(p)
     mb = ModelBasedController(p)
-    line = Ramp(speed=LINE_SPEED)
+    line = paper_line_ramp()
     circle = Circle(radius=CIRCLE_RADIUS, speed=CIRCLE_SPEED)
     cases = []
     for mu in MU_PEAKS:
@@ -192,7 +234,7 @@ def run(progress: Callable[[float, str], None] | None = None) -> dict:
             extra={"variant": "wheel 2 inertia 2.2 kg m^2 (controller and plant)"},
         )
     )
-    line_y = Ramp(speed=LINE_SPEED, direction=math.pi / 2)
+    line_y = paper_line_ramp(direction=math.pi / 2)
     cases.append(
         _case(
             "pid_line_along_Y_mu0.08",
@@ -278,17 +320,23 @@ def _notes(by: dict, traction: dict) -> list[str]:
     line = [by[f"pid_line_mu{mu}"] for mu in MU_PEAKS]
     circ = [by[f"model_based_circle_mu{mu}"] for mu in MU_PEAKS]
     n = [
-        f"PID line: max x error {line[0]['max_error_x']:.3f} m (paper ~0.5 m); it is linear in "
-        f"the ramp speed (~{line[0]['max_error_x'] / LINE_SPEED:.2f} s x speed) and nearly "
-        "independent of mu_peak (the forces stay far below traction), so 0.5 m needs "
-        f"~{0.5 / (line[0]['max_error_x'] / LINE_SPEED):.3f} m/s.",
+        f"PID line (x_d ramps to {LINE_LENGTH:g} m at {LINE_SPEED:g} m/s, stops at "
+        f"{line[0]['ramp_stop_s']:g} s and holds, as the lecture's ramp that 'stays at the same "
+        f"place'): max x error {line[0]['max_error_x_during_ramp']:.3f} m during the ramp and "
+        f"{line[0]['max_error_x']:.3f} m at t = {line[0]['t_max_error_x']:.1f} s, after the "
+        "stop (the lecture: about half a meter).  The stop's transient adds to the start's "
+        "ringing (zeta = 0.053, period 30 s), so the maximum depends on the ramp's length, "
+        "which the lecture does not give; nearly independent of mu_peak (the forces stay far "
+        "below traction).",
         f"PID line: max y error {max(c['max_error_y'] for c in line):.1e} m, not the paper's "
         "0.2 m: the layout is mirror-symmetric about x, so a ramp along x keeps y = psi = 0. "
         "Breaking the symmetry barely helps: +10% inertia on wheel 2 gives "
         f"{by['pid_line_Iw2_plus10pct_mu0.8']['max_error_y']:.3f} m; a ramp along Y gives a "
         f"cross-track error {by['pid_line_along_Y_mu0.08']['max_error_x']:.1e} m.  A ramp "
-        "about 22 deg off the x axis would split a 0.54 m along-track error into ~0.5 m x "
-        "and ~0.2 m y (a guess, not the lecture's description of y_d constant).",
+        "22 deg off the x axis would split the along-track error in the lecture's ratio "
+        f"0.5 : 0.2 ({line[0]['max_error_x'] * math.cos(math.atan(0.4)):.2f} m x, "
+        f"{line[0]['max_error_x'] * math.sin(math.atan(0.4)):.2f} m y; a guess, not the "
+        "lecture's description of y_d constant).",
         "Model-based circle at 1 m/s: "
         + ", ".join(
             f"mu {c['mu_peak']}: {c['max_error_radial']:.4f} m ({'lost' if c['lost'] else 'tracked'})"
@@ -301,8 +349,11 @@ def _notes(by: dict, traction: dict) -> list[str]:
         "radial error keeps growing) above it.  The paper's ~1.7 m is a lost run's error at "
         "some time; here the radial error passes 0.1 m at "
         f"t = {circ[2]['t_radial_over_0.1m']} s and reaches {circ[2]['max_error_radial']:.2f} m "
-        "within the lap.  The graded degradation of the paper's figure (0.2 visibly off) "
-        "is not reproduced from a consistent start.",
+        "within the lap.  Below the limit the error still grows as mu_peak falls ("
+        f"{1000 * circ[0]['max_error_radial']:.2f} mm at 0.8, "
+        f"{1000 * circ[1]['max_error_radial']:.2f} mm at 0.2: the wheels slip more to push), "
+        "but by fractions of a millimetre, not the visible deviation of the paper's figure at "
+        "0.2.",
         "Same-trajectory comparison (max position error, x and radial): "
         + "; ".join(
             f"{traj} mu {mu}: model-based {'beats' if better else 'does NOT beat'} PID"
@@ -313,10 +364,16 @@ def _notes(by: dict, traction: dict) -> list[str]:
         "too sluggish to demand much acceleration, although it never follows the circle.",
         "Circle from rest: "
         + ", ".join(
-            f"mu {mu}: {'lost' if by[f'model_based_circle_rest_mu{mu}']['lost'] else 'tracked'}"
+            f"mu {mu}: {'lost' if c['lost'] else 'tracked'} (max |lambda| "
+            f"{c['max_abs_slip']:.2f}, a_max {traction[str(mu)]['a_max']:.2f} m/s^2)"
             for mu in MU_PEAKS
+            for c in [by[f"model_based_circle_rest_mu{mu}"]]
         )
-        + " (the start transient demands Kv v = 7.7 m/s^2, above every traction limit).",
+        + ".  The start asks Kv v = 7.7 m/s^2 at once, more than every a_max; at mu 0.8 the "
+        "wheels pass the peak slip (lambda* = 0.17) only for a moment and grip again, because "
+        "the demand decays within about 1/sqrt(Kp) s and the heavy wheels take most of the "
+        "torque; on the slippery surfaces the same start spins them for good, although at "
+        "0.2 the circle's own v^2/R = 0.5 m/s^2 is within a_max.",
     ]
     return n
 
@@ -375,6 +432,54 @@ def format_table(results: dict) -> str:
     rows.extend(f"  - {s}" for s in results["notes"])
     rows.append(f"total wall time {results['total_wall_time_s']:.2f} s")
     return "\n".join(rows)
+
+
+def format_markdown(results: dict) -> str:
+    """Markdown of :func:`run` results (the live lab's **Paper figures** task): the paper's
+    cases beside the lecture's numbers, the traction limits and the modelling assumptions."""
+    by = {c["name"]: c for c in results["cases"]}
+    mus = MU_PEAKS
+    lines = [
+        "**Paper figures, rerun now** (Balakrishna & Ghosal 1995, slides 22–23; "
+        f"{results.get('total_wall_time_s', 0.0):.1f} s on this machine, nothing cached). "
+        f"PID line: slide 22's straight line, x_d ramps to {LINE_LENGTH:g} m at "
+        f"{LINE_SPEED:g} m/s and then holds (the lecture's ramp that \"stays at the "
+        "same place\"; the lab's **Paper: PID, line** case); MB circle: the model-based "
+        "controller on the 2 m circle.",
+        "",
+        "Maximum absolute errors in m over each run, and the largest |λ| of any wheel "
+        "(λ* = 0.17; 1 = spinning):",
+        "",
+        "| case | μ | e_x | e_y | radial | λ | lecture |",
+        "|---|---:|---:|---:|---:|---:|---|",
+    ]
+
+    def row(name: str, label: str, paper: str) -> None:
+        c = by[name]
+        lines.append(
+            f"| {label} | {c['mu_peak']:g} | {c['max_error_x']:.3g} | {c['max_error_y']:.1g} | "
+            f"{c['max_error_radial']:.3g} | {c['max_abs_slip']:.2f} | {paper} |"
+        )
+
+    for mu in mus:
+        row(f"pid_line_mu{mu}", "PID line", "x ≈ 0.5, y ≈ 0.2")
+    for mu in mus:
+        c = by[f"model_based_circle_mu{mu}"]
+        paper = "radial ≈ 1.7" if mu == min(mus) else "close"
+        row(f"model_based_circle_mu{mu}", "MB circle (lost)" if c["lost"] else "MB circle", paper)
+    lines += ["", "**Traction limit** a_max = 0.5 μ_peak g, v_max = √(a_max · 2 m):", ""]
+    for mu, tl in results["traction_limit"].items():
+        chk = tl["checks"]
+        lines.append(
+            f"- μ_peak {mu}: a_max = {tl['a_max']:.3f} m/s², v_max = {tl['v_max_circle']:.3f} "
+            f"m/s; at 0.95 v_max {'lost' if chk['0.95_vmax']['lost'] else 'held'}, at 1.05 "
+            f"v_max {'lost' if chk['1.05_vmax']['lost'] else 'held'}"
+        )
+    lines += ["", "**Assumptions** (what the paper leaves open):", ""]
+    lines += [f"- {k.replace('_', ' ')}: {text}" for k, text in results["assumptions"].items()]
+    lines += ["", "**Notes:**", ""]
+    lines += [f"- {n}" for n in results.get("notes", [])]
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:

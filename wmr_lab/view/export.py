@@ -339,8 +339,9 @@ def _changes(lesson: Lesson, timeline: Sequence[tuple[float, Params]]) -> str:
             items.append(f"<li>t = {t:.2f} s: {html.escape(p.label)} → {html.escape(shown)}</li>")
     if not items:
         return "<p>No parameter changes during the run.</p>"
-    shown = items[:60] + ([f"<li>… {len(items) - 60} more</li>"] if len(items) > 60 else [])
-    return f"<details><summary>{len(items)} parameter changes</summary><ul>{''.join(shown)}</ul></details>"
+    listed = items[:60] + ([f"<li>… {len(items) - 60} more</li>"] if len(items) > 60 else [])
+    summary = f"<summary>{len(items)} parameter changes</summary>"
+    return f"<details>{summary}<ul>{''.join(listed)}</ul></details>"
 
 
 def plot_svg(
