@@ -179,3 +179,29 @@ def test_exercises_are_listed_and_checked_on_the_class_session(client: TestClien
     r = client.post(f"/api/lessons/{LESSONS[0].id}/exercises/{first[:-1]}X/check")
     assert r.status_code == 404 and first in r.json()["detail"]  # names the known ones
     assert client.post("/api/lessons/nope/exercises/x/check").status_code == 404
+
+
+def test_export_gives_one_html_file_of_the_class_run(client: TestClient) -> None:
+    client.post("/api/lessons/icr/reset")
+    client.post("/api/lessons/icr/advance", json={"seconds": 2.0})
+    r = client.get("/api/lessons/icr/export?seconds=2")
+    assert r.status_code == 200, r.text
+    assert r.headers["content-type"].startswith("text/html")
+    assert 'filename="icr-run.html"' in r.headers["content-disposition"]
+    page = r.text
+    lesson = registry.get("icr")
+    assert lesson.title in page and 'id="wmr-export"' in page
+    assert "data:text/csv;base64," in page  # the trajectory rides along
+    assert external_urls(page.split('id="wmr-export"', 1)[1]) == []  # our part refers out nowhere
+    assert client.get("/api/lessons/icr/export?seconds=61").status_code == 422
+    assert client.get("/api/lessons/icr/export?seconds=nan").status_code == 422
+    assert client.get("/api/lessons/nope/export").status_code == 404
+
+
+def test_run_to_html_is_the_same_page_as_the_export() -> None:
+    import wmr_lab
+
+    run = wmr_lab.open_lesson("trailer", speed=-1.5)
+    run.advance(3.0)
+    page = run.to_html(3.0)
+    assert "Truck and trailer" in page and "Speed v" in page and "-1.5 m/s" in page
