@@ -48,7 +48,7 @@ the **ring** around the robot (0.25 m per m/s²); the **arrow** is the accelerat
 controller asks for: the platform acceleration its torques would give if the wheels rolled
 (readout "Acceleration asked"). For the model-based controller that is τ′ = Ẍ_d + K_v ė + K_p e:
 on the path about the path's own acceleration, but once the robot has slid off, the K_p e term
-asks 15 m/s² for every metre of error, far more than any a_max, and the wheels keep spinning.
+asks K_p = 15 m/s² for every metre of error, far more than any a_max: the wheels keep spinning.
 
 A circle of radius R at speed v needs v² / R, so the fastest circle the robot can hold is
 

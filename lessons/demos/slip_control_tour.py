@@ -26,6 +26,9 @@ def run(demo):
     demo.play(6.0)
     demo.wait_next("Slide 22's straight line with the PID.")
     demo.action("paper_line")
-    demo.caption("PID on the ramp at 0.1 m/s: it lags by about 0.44 m (the paper: about 0.5 m).")
-    demo.play(10.0)
+    demo.caption(
+        "PID on the line: x_d ramps at 0.1 m/s to 4 m and stops; the largest lag, 0.65 m, "
+        "comes after the stop (the lecture: about half a metre)."
+    )
+    demo.play(52.0)
     demo.pause()

@@ -214,7 +214,7 @@ def project_node(page: Any, name: str = "/robot") -> dict[str, Any] | None:
     return page.evaluate(PROJECT_JS, name)
 
 
-BOX_JS = """([name, exclude]) => {
+BOX_JS = """([name, exclude, lines]) => {
   const m = window.__viserMutable;
   const root = m.nodeRefFromName[name];
   if (!root) return null;
@@ -225,7 +225,7 @@ BOX_JS = """([name, exclude]) => {
   const walk = (o, f) => { if (skip.has(o)) return; f(o); for (const c of o.children) walk(c, f); };
   walk(root, (o) => {
     // solid meshes only: lines (a construction line reaching the ICR) and labels are not the body
-    if (!o.isMesh || o.isLineSegments2 || o.isLine2 || !o.geometry || !o.visible) return;
+    if (!o.isMesh || (!lines && (o.isLineSegments2 || o.isLine2)) || !o.geometry || !o.visible) return;
     if (!o.geometry.boundingBox) o.geometry.computeBoundingBox();
     const b = o.geometry.boundingBox;
     if (!b || !isFinite(b.min.x)) return;
@@ -245,13 +245,13 @@ BOX_JS = """([name, exclude]) => {
 
 
 def node_box(
-    page: Any, name: str = "/robot", exclude: Sequence[str] = ()
+    page: Any, name: str = "/robot", exclude: Sequence[str] = (), lines: bool = False
 ) -> dict[str, float] | None:
     """The node's screen box (CSS px within the canvas: left/right/top/bottom) and the canvas's
     size and place on the page: the corners of every solid mesh's bounding box under it (not
-    lines or labels, nor the subtrees named in ``exclude``), projected through the page's
-    camera."""
-    return page.evaluate(BOX_JS, [name, list(exclude)])
+    lines or labels unless ``lines``, nor the subtrees named in ``exclude``), projected
+    through the page's camera."""
+    return page.evaluate(BOX_JS, [name, list(exclude), lines])
 
 
 CAMERA_JS = """() => {

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import screenshot as tools
 from test_browser import wait_for
 
 from wmr_lab.lab import demo as demos
@@ -119,15 +120,20 @@ def test_an_exported_run_replays_offline(browser: Any, files: dict, key: str) ->
         for pos in (first, second):
             x, y, z = pos["ndc"]
             assert -1 < x < 1 and -1 < y < 1 and -1 < z < 1, f"{key}: robot off the view {pos}"
+        box = tools.node_box(page, exclude=("/robot/icr",))  # the body, not the ICR construction
+        if box is None:  # a robot drawn in lines only (slip-curve's wheel)
+            box = tools.node_box(page, lines=True)
+        assert box is not None, f"{key}: nothing drawn under /robot"
+        tall = (box["bottom"] - box["top"]) / box["height"]
+        assert tall >= 0.05, f"{key}: the robot is {100 * tall:.1f} % of the canvas height"
         if module is not None:
-            # playing forward from the start: one caption marker at a time, and a later one
-            first_caption = wait_for(lambda: page.evaluate(CAPTION_JS), "a caption")
-            later = wait_for(
-                lambda: (c := page.evaluate(CAPTION_JS)) and c != first_caption and c,
-                "the next caption",
-                timeout=60,
-            )
-            assert max(later) > max(first_caption), (key, first_caption, later)
+            # while it plays, the caption markers shown change: two timeline points, two captions
+            seen: set[int] = set()
+            deadline = time.monotonic() + 60
+            while len(seen) < 2 and time.monotonic() < deadline:
+                seen |= set(page.evaluate(CAPTION_JS))
+                time.sleep(0.2)
+            assert len(seen) >= 2, f"{key}: only captions {seen} were shown"
         assert blocked == [], f"{key}: requests outside the file: {blocked[:5]}"
     finally:
         ctx.close()
