@@ -127,6 +127,10 @@ class Recorder:
     def camera(self) -> FakeHandle:
         return FakeHandle(self, "camera", None)
 
+    @property
+    def main_panel(self) -> FakeHandle:  # viser's property (dock_right(), set_width(), …)
+        return FakeHandle(self, "main_panel", None)
+
     def __getattr__(self, attr: str) -> Any:
         if attr.startswith("__"):
             raise AttributeError(attr)

@@ -27,8 +27,6 @@ RUNAWAYS = {  # lesson: parameters that drive the robot far from where it starte
     "slip-control": {"mu_peak": 0.08, "speed": 2.0},  # at 1 m/s it spins on the spot
     "trailer": {"speed": -3.0},
     "icr": {"steer": 0.02, "speed": 2.0},
-    "rolling-disk": {"v": 1.5, "omega": 0.0},
-    "omni": {"u": 0.5, "v": 0.0, "w": 0.0},
 }
 
 

@@ -796,6 +796,7 @@ class Lab:
         self.tabs: dict[str, Any] = {}  # relay tab id -> its switch(route) (thread-safe)
         self.sessions: dict[tuple[str, int], Session] = {}
         self._sessions_lock = threading.Lock()
+        self._left_early: set[tuple[str, int]] = set()  # closed before _connect registered them
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.frame_times: list[float] = []
@@ -918,12 +919,18 @@ class Lab:
         except Exception:
             log.exception("could not open lesson %s for client %s", lesson.id, client.client_id)
             return
+        key = (lesson.id, client.client_id)
         with self._sessions_lock:
-            self.sessions[(lesson.id, client.client_id)] = session
+            if key in self._left_early:  # it closed while its session was being built
+                self._left_early.discard(key)
+                return
+            self.sessions[key] = session
 
     def _disconnect(self, lesson: Lesson, client: Any) -> None:
+        key = (lesson.id, client.client_id)
         with self._sessions_lock:
-            self.sessions.pop((lesson.id, client.client_id), None)
+            if self.sessions.pop(key, None) is None:
+                self._left_early.add(key)  # _connect is still building it: drop it there
 
     def sessions_of(self, lesson_id: str) -> list[Session]:
         with self._sessions_lock:
