@@ -227,3 +227,29 @@ def test_a_typo_in_a_demo_is_one_line_naming_file_line_and_the_nearest_name(tmp_
 def test_unknown_lesson_suggests_the_nearest_id() -> None:
     proc = wmr_lab("check", "ackermen")
     assert proc.returncode == 2 and "did you mean 'ackermann'?" in proc.stderr, proc.stderr
+
+
+def test_export_writes_one_html_file_and_refuses_bad_input(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "trailer.html"
+    assert (
+        cli.main(["export", "trailer", "--set", "speed=-1.5", "--seconds", "2", "--out", str(out)])
+        == 0
+    )
+    page = out.read_text(encoding="utf-8")
+    assert "Truck and trailer" in page and "-1.5 m/s" in page and 'id="wmr-export"' in page
+    assert f"wrote {out}" in capsys.readouterr().out
+    cases = [
+        (["export", "nope"], "no lesson 'nope'"),
+        (["export", "icr", "--set", "steer=9"], "out of range"),
+        (["export", "icr", "--set", "stear=0.1"], "steer"),  # did you mean
+        (["export", "icr", "--seconds", "500"], "--seconds must be in (0, 120]"),
+        (["export", "icr", "--out", str(tmp_path / "no" / "x.html")], "cannot write"),
+        (["export"], "give a lesson id or --demo FILE"),
+    ]
+    for argv, message in cases:
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert message in err, (argv, err)
+    assert not (tmp_path / "no").exists()
