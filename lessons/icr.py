@@ -414,14 +414,8 @@ CHECKS = (
 
 
 # --------------------------------------------------------------------------- exercises
-def _since_change(traj: Trajectory) -> int:
-    """The first sample recorded with the parameters now in force."""
-    t0 = traj.param_timeline[-1][0] if traj.param_timeline else 0.0
-    return int(np.searchsorted(traj.t, t0 - 1e-9))
-
-
 def _judge_circle(traj: Trajectory) -> Verdict:
-    i = _since_change(traj)
+    i = traj.since_last_change()
     psi, xy = traj.state("psi")[i:], traj.states[i:, :2]
     turned = math.degrees(abs(psi[-1] - psi[0])) if len(psi) else 0.0
     if turned < 180.0:
@@ -459,7 +453,7 @@ def _judge_slip(traj: Trajectory) -> Verdict:
 
 
 def _judge_straight(traj: Trajectory) -> Verdict:
-    i = _since_change(traj)
+    i = traj.since_last_change()
     x, y, psi = traj.state("x")[i:], traj.state("y")[i:], traj.state("psi")[i:]
     if kin.bicycle_turning_radius(traj.params.steer, 1.0) is not None:
         turned = math.degrees(abs(psi[-1] - psi[0])) if len(psi) else 0.0

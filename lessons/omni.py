@@ -581,14 +581,8 @@ def _f(x: float, digits: int = 3) -> str:
     return f"{round(float(x), digits) + 0.0:.{digits}f}"
 
 
-def _since_change(traj: Trajectory) -> int:
-    """The first sample recorded with the parameters now in force."""
-    t0 = traj.param_timeline[-1][0] if traj.param_timeline else 0.0
-    return int(np.searchsorted(traj.t, t0 - 1e-9))
-
-
 def _judge_sideways(traj: Trajectory) -> Verdict:
-    i = _since_change(traj)
+    i = traj.since_last_change()
     pose = traj.states[i:, :3]
     if len(pose) < 2:
         return not_yet("the robot has not moved since your last change.", "press Play")
@@ -624,7 +618,7 @@ def _judge_singular(traj: Trajectory) -> Verdict:
 
 
 def _judge_slide_turn(traj: Trajectory) -> Verdict:
-    i, p = _since_change(traj), traj.params
+    i, p = traj.since_last_change(), traj.params
     psi, t = traj.state("psi")[i:], traj.t[i:]
     span = float(t[-1] - t[0]) if len(t) else 0.0
     if not p.sliding_only or abs(p.w) < math.radians(10) or span < 2.0:

@@ -409,15 +409,9 @@ CHECKS = (
 
 
 # --------------------------------------------------------------------------- exercises
-def _since_change(traj: Trajectory) -> int:
-    """The first sample recorded with the parameters now in force."""
-    t0 = traj.param_timeline[-1][0] if traj.param_timeline else 0.0
-    return int(np.searchsorted(traj.t, t0 - 1e-9))
-
-
 def _turned(traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
     """Since the last change: the contact point (x, y) and |φ − φ at the change|."""
-    i = _since_change(traj)
+    i = traj.since_last_change()
     phi = traj.state("phi")[i:]
     return traj.states[i:, :2], np.abs(phi - phi[0]) if len(phi) else np.zeros(1)
 

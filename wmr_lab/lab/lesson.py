@@ -416,6 +416,12 @@ class Trajectory:
     def state(self, name: str) -> np.ndarray:
         return self.states[:, self.state_names.index(name)]
 
+    def since_last_change(self) -> int:
+        """Index of the first sample recorded with the parameters now in force (0 if none
+        changed): an exercise judges what happened since the student last set something."""
+        t0 = self.param_timeline[-1][0] if self.param_timeline else 0.0
+        return int(np.searchsorted(self.t, t0 - 1e-9))
+
     def params_at(self, t: float) -> Params:
         """The parameters in force at time ``t`` (the last change at or before it)."""
         current = self.param_timeline[0][1] if self.param_timeline else self.params
