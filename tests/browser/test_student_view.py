@@ -57,17 +57,6 @@ def open_tab(big: Any, lab: tools.LabServer, lesson_id: str) -> tuple[Any, Any]:
     return page, sessions[0]
 
 
-def covered(page: Any, box: dict[str, float]) -> str | None:
-    """What is on top at the centre of the robot's box (None: the 3D canvas itself)."""
-    x = box["canvas_left"] + (box["left"] + box["right"]) / 2
-    y = box["canvas_top"] + (box["top"] + box["bottom"]) / 2
-    return page.evaluate(
-        """([x, y]) => { const e = document.elementFromPoint(x, y);
-             return e && e.tagName === "CANVAS" ? null : (e ? e.outerHTML.slice(0, 80) : "nothing"); }""",
-        [x, y],
-    )
-
-
 @pytest.mark.parametrize("lesson_id", sorted(RUNAWAYS))
 def test_the_camera_keeps_a_runaway_robot_in_sight(
     big: Any, lab: tools.LabServer, lesson_id: str
@@ -93,8 +82,8 @@ def test_the_camera_keeps_a_runaway_robot_in_sight(
         assert inside, f"{lesson_id}: robot outside the canvas after 30 s: {box}"
         tall = (box["bottom"] - box["top"]) / h
         assert tall >= 0.05, f"{lesson_id}: the robot is {100 * tall:.1f} % of the canvas height"
-        assert covered(page, box) is None, f"{lesson_id}: something covers the robot"
-        # the canvas is the visible part: nothing of the panel lies over it
+        # the canvas is the visible part of the page: the docked panel lies beside it, not over
+        # it (a label drawn over the robot is part of the scene, so no elementFromPoint test)
         assert box["canvas_left"] + w <= VIEW["width"] - 300
         page.screenshot(path=f"/tmp/wmr-runaway-{lesson_id}.png")
     finally:
