@@ -55,3 +55,23 @@ def test_it_sends_nothing_for_a_still_target_and_at_most_hz_updates():
         f2.update((0.0, 0.0, 0.0), i / 60)
     assert f2.sent == 0 and cam2.writes == 0
     assert not f2.update(None, 5.0) and not f2.update((np.nan, 0.0, 0.0), 6.0)
+
+
+def test_a_stale_mixed_report_does_not_drift_the_offset():
+    """A tab's report can pair an old position with the new look-at: over a long run that must
+    not pull the camera in (the trailer's 30 s runaway once ended zoomed onto the cab)."""
+    cam = Camera((-2.5, -12.5, 11.0), (0.0, 0.0, 0.0))
+    f = FollowCamera(cam, hz=30.0)
+    offset = cam.position - cam.look_at
+    t, x = 0.0, 0.0
+    previous = cam.position.copy()
+    for _ in range(900):  # 30 s of a robot reversing at 3 m/s
+        t += 1 / 30
+        x -= 0.1
+        f.update((x, 0.0, 0.0), t)
+        written = cam.position.copy()
+        cam.position = previous  # the report that arrives: the position one update behind
+        previous = written
+    assert np.allclose(f._offset, offset)
+    f.update((x, 0.0, 0.0), t + 1)
+    assert np.allclose(cam.position - cam.look_at, offset)

@@ -101,7 +101,10 @@ def open_file(browser: Any, path: Path) -> tuple[Any, Any, list[str]]:
 def test_an_exported_run_replays_offline(browser: Any, files: dict, key: str) -> None:
     path, module = files[key]
     size = path.stat().st_size
-    assert size <= 3_000_000, f"{key}: {size / 1e6:.2f} MB"
+    # ≤ 3 MB for 20 s of a lesson (these are 6 s); a demo is recorded whole (slip-control's
+    # tour runs 72 s, and its CSV alone is 1.5 MB): 6 MB at most
+    limit = 3_000_000 if module is None else 6_000_000
+    assert size <= limit, f"{key}: {size / 1e6:.2f} MB"
     lesson = registry.get(module.LESSON if module is not None else key)
     ctx, page, blocked = open_file(browser, path)
     try:
