@@ -483,6 +483,14 @@ def test_robot_is_drawn(lp: LessonPage) -> None:
     w, h = tools.canvas_size(page)
     css = page.evaluate("() => window.__viserMutable.canvas.getBoundingClientRect().width")
     assert w == round(css), f"canvas {w} px wide for {css} CSS px: fixedDpr=1 not honoured"
+    # software WebGL here (SwiftShader): our page script turns multisampling off for speed
+    soft, aa = page.evaluate(
+        """() => [window.__wmrSoftwareWebGL === true,
+                 window.__viserMutable.canvas.getContext("webgl2").getContextAttributes().antialias]"""
+    )
+    assert soft and aa is False, (
+        f"software WebGL {soft}, antialias {aa}: the page script did not act"
+    )
     proj = tools.project_node(page, "/robot")
     assert proj is not None, "the scene has no /robot node"
     x, y = proj["x"], proj["y"]

@@ -174,6 +174,7 @@ class Session:
         gui = client.gui
         gui.configure_theme(show_share_button=False, control_width="large", show_logo=False)
         client.scene.configure_environment_map(None)  # the HDRI stalls software WebGL
+        client.scene.configure_default_lights(True, cast_shadow=False)
         # without the environment map, vertical faces go nearly black: a shared fill light
         client.scene.add_light_hemisphere(
             "/fill_light", sky_color=(255, 255, 255), ground_color=(120, 120, 130)
@@ -700,6 +701,7 @@ class ClassView:
         gui = server.gui
         gui.configure_theme(show_share_button=False, control_width="large", show_logo=False)
         server.scene.configure_environment_map(None)
+        server.scene.configure_default_lights(True, cast_shadow=False)
         server.scene.add_light_hemisphere(
             "/fill_light", sky_color=(255, 255, 255), ground_color=(120, 120, 130)
         )
@@ -1056,6 +1058,7 @@ class Lab:
                 )
             server.gui.configure_theme(show_share_button=False)
             server.scene.configure_environment_map(None)
+            server.scene.configure_default_lights(True, cast_shadow=False)
             server.on_client_connect(functools.partial(self._connect, lesson, server))
             server.on_client_disconnect(functools.partial(self._disconnect, lesson))
             self.servers[lesson.id] = server

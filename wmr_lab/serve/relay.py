@@ -45,6 +45,29 @@ class RelaySettings:
 
 
 PAGE_SCRIPT = b"""<script>
+/* WMR Lab: under software WebGL (no GPU: SwiftShader, llvmpipe), multisampling costs about a
+   quarter of every frame; the 3D view is drawn without it there (?aa=1 keeps it). */
+(function () {
+  if (/[?&]aa=1/.test(location.search)) return;
+  var soft = false;
+  try {
+    var gl = document.createElement("canvas").getContext("webgl");
+    var info = gl && gl.getExtension("WEBGL_debug_renderer_info");
+    var name = info ? String(gl.getParameter(info.UNMASKED_RENDERER_WEBGL)) : "";
+    soft = /swiftshader|llvmpipe|softpipe|software/i.test(name);
+    var lose = gl && gl.getExtension("WEBGL_lose_context");
+    if (lose) lose.loseContext();
+  } catch (err) { soft = false; }
+  if (!soft) return;
+  window.__wmrSoftwareWebGL = true;
+  var getContext = HTMLCanvasElement.prototype.getContext;
+  HTMLCanvasElement.prototype.getContext = function (kind, attrs) {
+    if (kind === "webgl2" || kind === "webgl") {
+      attrs = Object.assign({}, attrs || {}, { antialias: false });
+    }
+    return getContext.call(this, kind, attrs);
+  };
+})();
 /* WMR Lab: arrow and paging keys on a focused slider, input or selector move that control
    only. viser's client also orbits the camera on them, from a listener on the document: the
    key is stopped at the body, after the control (inside the page's root) has handled it. */
