@@ -8,7 +8,7 @@ WebGL) against a lab served in this process:
   grid and a panel (what the browser costs before any lesson draws anything);
 * **typed value → scene**: with the run paused, a value typed into the first slider's number
   box (Playwright's ``fill``) until the first animation frame in which a scene node (its
-  transform, visibility or geometry) differs: p50 / p95 over ``N`` changes.
+  transform, visibility or geometry) or a plot's pixels differ: p50 / p95 over ``N`` changes.
 
 Measured, never asserted: the machine is shared, the figures are for the benchmark report.
 """
@@ -39,6 +39,15 @@ WATCH_JS = """() => {
       o.updateWorldMatrix(true, false);
       s += name + (o.visible ? 1 : 0) + o.matrixWorld.elements.map((e) => e.toFixed(5)).join();
       o.traverse((c) => { if (c.geometry) s += c.geometry.uuid; });
+    }
+    // the plots too (a paused change may show only there, e.g. slip-curve's μ_τ(λ) curve): a
+    // strided checksum of each uPlot canvas's pixels
+    for (const c of document.querySelectorAll(".uplot canvas")) {
+      if (!c.width || !c.height) continue;
+      const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+      let h = 0;
+      for (let i = 0; i < d.length; i += 37) h = (h * 31 + d[i]) | 0;
+      s += "|" + h;
     }
     return s;
   };
