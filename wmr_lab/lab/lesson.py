@@ -369,10 +369,14 @@ class StateLayout:
 
     def pack(self, **values: Any) -> np.ndarray:
         out = np.full(len(self.names), np.nan)
+        where = self.where
         for name, value in values.items():
-            out[self[name]] = value
-        missing = [n for n, v in zip(self.names, out, strict=True) if math.isnan(v)]
-        if missing:
+            try:
+                out[where[name]] = value
+            except KeyError:
+                raise unknown("state entry", name, where) from None
+        if any(map(math.isnan, out.tolist())):  # (a list: a numpy array's items are slow)
+            missing = [n for n, v in zip(self.names, out.tolist(), strict=True) if math.isnan(v)]
             raise ValueError(f"state entries not given: {', '.join(missing)}")
         return out
 
@@ -384,11 +388,17 @@ class StateLayout:
 
 
 class _StateView:
-    __slots__ = ("_layout", "_state")
+    """``layout.view(state)``: entries by name as floats, groups as read-only array views.
+
+    The floats come from one ``tolist()`` of the state, made at the first scalar read: a lesson's
+    step reads a handful of entries, and a numpy item read costs several times a list's."""
+
+    __slots__ = ("_layout", "_state", "_values")
 
     def __init__(self, layout: StateLayout, state: np.ndarray) -> None:
         self._layout = layout
         self._state = state
+        self._values: list[float] | None = None
 
     def __getattr__(self, name: str) -> Any:
         at = self._layout[name]
@@ -396,7 +406,10 @@ class _StateView:
             v = self._state[at].view()
             v.flags.writeable = False
             return v
-        return float(self._state[at])
+        values = self._values
+        if values is None:
+            values = self._values = [float(x) for x in np.asarray(self._state).tolist()]
+        return values[at]
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ import secrets
 import socket
 import threading
 import time
+import warnings
 import weakref
 from collections.abc import Sequence
 from typing import Any
@@ -1051,6 +1052,9 @@ class Lab:
         # viser's sending thread wait that long for each hand-over; 0.5 ms keeps a change's
         # path short at a small cost in switches.
         sys.setswitchinterval(SWITCH_INTERVAL)
+        # a tab that closes while the sim loop draws it: viser warns once for that tab's buffer
+        # ("Queued a ... on a closed connection"); harmless here, and a classroom closes many
+        warnings.filterwarnings("ignore", message=r"Queued a \w+ on a closed connection")
         for lesson in self.lessons:
             with contextlib.redirect_stdout(io.StringIO()):  # viser prints a URL box regardless
                 server = viser.ViserServer(

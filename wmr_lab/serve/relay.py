@@ -244,13 +244,17 @@ async def _pump(
                 continue
 
     async def up_to_down() -> None:
-        async for data in upstream:
-            if isinstance(data, str):
-                await websocket.send_text(data)
-            else:
-                await websocket.send_bytes(data)
+        try:
+            async for data in upstream:
+                if isinstance(data, str):
+                    await websocket.send_text(data)
+                else:
+                    await websocket.send_bytes(data)
+        except (WebSocketDisconnect, RuntimeError):  # the browser left mid-send: the tab ends
+            return
 
     down = asyncio.create_task(down_to_up())
+    up: asyncio.Task[None] | None = None
     try:
         while True:
             up = asyncio.create_task(up_to_down())
@@ -271,9 +275,11 @@ async def _pump(
     except (WebSocketDisconnect, ws_exc.ConnectionClosed, OSError):
         pass
     finally:
-        down.cancel()
-        with contextlib.suppress(BaseException):
-            await down
+        for task in (down, up):  # both directions end with the tab (and their errors with them)
+            if task is not None:
+                task.cancel()
+                with contextlib.suppress(BaseException):
+                    await task
         with contextlib.suppress(Exception):
             await upstream.close()
         with contextlib.suppress(Exception):
