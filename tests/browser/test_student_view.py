@@ -124,6 +124,41 @@ def test_the_main_plot_is_on_screen_without_scrolling(
         page.close()
 
 
+PLOT_SUMS = """() => [...document.querySelectorAll(".uplot")].map((u) => {
+  const c = u.querySelector("canvas"), t = u.querySelector(".u-title");
+  if (!c || !c.width || !c.height) return [t ? t.textContent : "", null];
+  const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+  let h = 0;
+  for (let i = 0; i < d.length; i += 37) h = (h * 31 + d[i]) | 0;
+  return [t ? t.textContent : "", h]; })"""
+
+
+def test_the_trailer_chart_goes_on_after_switching_tabs(big: Any, lab: tools.LabServer) -> None:
+    """Issue 14, item 3: Lesson -> Controls left the trailer's whole-run chart frozen at 0-2 s.
+    After two round trips through the Lesson tab, every chart on the Controls tab still changes
+    while the run goes on."""
+    page, session = open_tab(big, lab, "trailer")
+    try:
+        run = session.own_run
+        run.play()
+        wait_for(lambda: run.t >= 2.0, "2 s of simulated time")
+        for name in ("Lesson", "Controls", "Lesson", "Controls"):
+            page.get_by_role("tab", name=name, exact=True).click()
+            time.sleep(0.5)
+        t0 = run.t
+        before = dict(page.evaluate(PLOT_SUMS))
+        wait_for(lambda: run.t >= t0 + 3.0, "3 more seconds")
+        time.sleep(0.5)  # the next slow frame has been drawn
+        after = dict(page.evaluate(PLOT_SUMS))
+        whole = [k for k in after if k != registry.get("trailer").main_plot]
+        assert whole, f"no chart besides the main plot on the Controls tab: {list(after)}"
+        for title in whole:
+            assert after[title] is not None, f"{title!r} not drawn after the tab switches"
+            assert after[title] != before.get(title), f"{title!r} froze after the tab switches"
+    finally:
+        page.close()
+
+
 def test_restart_keeps_the_parameters_and_defaults_restores_them(
     big: Any, lab: tools.LabServer
 ) -> None:
