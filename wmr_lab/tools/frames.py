@@ -8,7 +8,8 @@ WebGL) against a lab served in this process:
   grid and a panel (what the browser costs before any lesson draws anything);
 * **typed value → scene**: with the run paused, a value typed into the first slider's number
   box (Playwright's ``fill``) until the first animation frame in which a scene node (its
-  transform, visibility or geometry) or a plot's pixels differ: p50 / p95 over ``N`` changes.
+  transform, visibility or geometry) differs, or a plot's pixels for a lesson whose change shows
+  only in a plot: p50 / p95 over ``N`` changes.
 
 Measured, never asserted: the machine is shared, the figures are for the benchmark report.
 """
@@ -30,7 +31,7 @@ FPS_JS = """(ms) => new Promise((done) => {
 })"""
 
 # A per-frame fingerprint of the scene: every node's world matrix, visibility and geometry id.
-WATCH_JS = """() => {
+WATCH_JS = """(plots) => {
   const m = window.__viserMutable;
   const print = () => {
     let s = "";
@@ -40,9 +41,9 @@ WATCH_JS = """() => {
       s += name + (o.visible ? 1 : 0) + o.matrixWorld.elements.map((e) => e.toFixed(5)).join();
       o.traverse((c) => { if (c.geometry) s += c.geometry.uuid; });
     }
-    // the plots too (a paused change may show only there, e.g. slip-curve's μ_τ(λ) curve): a
-    // strided checksum of each uPlot canvas's pixels
-    for (const c of document.querySelectorAll(".uplot canvas")) {
+    // with plots: the plots too (a paused change may show only there, e.g. slip-curve's μ_τ(λ)
+    // curve): a strided checksum of each uPlot canvas's pixels (a readback: only when needed)
+    for (const c of plots ? document.querySelectorAll(".uplot canvas") : []) {
       if (!c.width || !c.height) continue;
       const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
       let h = 0;
@@ -51,9 +52,12 @@ WATCH_JS = """() => {
     }
     return s;
   };
-  window.__wmrWatch = { base: print(), since: null, changedAt: null };
+  // one watcher per page (each call of this script replaces the last one's state and loop)
+  const token = {};
+  window.__wmrWatch = { base: print(), since: null, changedAt: null, token };
   const tick = () => {
     const w = window.__wmrWatch;
+    if (w.token !== token) return;
     if (w.since !== null && w.changedAt === null && print() !== w.base) w.changedAt = performance.now();
     requestAnimationFrame(tick);
   };
@@ -121,15 +125,21 @@ def _latencies(page: Any, session: Any, lesson: Any, changes: int) -> list[float
     lo, hi = p.min * s, p.max * s
     values = [lo + (hi - lo) * f for f in (0.3, 0.7)]
     out: list[float] = []
-    for k in range(changes):
+    plots = False  # watch the scene; the plots too once a change showed nowhere in the scene
+    k = 0
+    while k < changes:
         session.run.pause()
         time.sleep(0.4)  # the last change has been drawn
-        page.evaluate(WATCH_JS)
+        page.evaluate(WATCH_JS, plots)
         page.evaluate("() => { window.__wmrWatch.since = performance.now(); }")
         box.fill(f"{values[k % 2]:.3f}", force=True)
+        k += 1
         try:
             page.wait_for_function("() => window.__wmrWatch.changedAt !== null", timeout=10_000)
         except Exception:  # no visible change within 10 s: reported as 10 s
+            if not plots and not out:  # the first change: its effect may be in a plot
+                plots, changes = True, changes + 1  # (and the next value differs from it)
+                continue
             out.append(10_000.0)
             continue
         out.append(page.evaluate("() => window.__wmrWatch.changedAt - window.__wmrWatch.since"))
