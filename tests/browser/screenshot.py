@@ -304,7 +304,8 @@ def main(argv: list[str] | None = None) -> int:
                 page.locator("li.card[data-lesson]").first.wait_for()
                 page.wait_for_load_state("networkidle")
             else:
-                page.goto(server.viewer_url(args.lesson))
+                # antialiased as on a GPU (the page turns it off under software WebGL)
+                page.goto(server.viewer_url(args.lesson) + "&aa=1")
                 wait_ready(page)
                 ready = time.perf_counter() - t0
                 print(f"ready after {ready:.1f} s")

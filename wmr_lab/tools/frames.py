@@ -66,26 +66,36 @@ WATCH_JS = """(plots) => {
 
 
 REFERENCE = """
-import sys, time, viser
+import math, sys, threading, time, viser
 server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
 server.scene.configure_environment_map(None)
 server.scene.add_grid("/grid", width=40.0, height=40.0)
 server.gui.configure_theme(show_share_button=False, control_width="large")
 server.gui.add_slider("A slider", min=0.0, max=1.0, step=0.1, initial_value=0.5)
 server.gui.add_markdown("A panel with a slider and this text.")
+if "moving" in sys.argv:  # one box moved 30 times a second: the page draws every frame
+    box = server.scene.add_box("/box", dimensions=(0.5, 0.5, 0.5), color=(200, 60, 60))
+    def move():
+        k = 0
+        while True:
+            k += 1
+            box.position = (math.sin(k / 30), 0.0, 0.25)
+            time.sleep(1 / 30)
+    threading.Thread(target=move, daemon=True).start()
 print("PORT", server.get_port(), flush=True)
 sys.stdin.read()
 """
 
 
-def _reference_server() -> tuple[Any, int]:
+def _reference_server(moving: bool = False) -> tuple[Any, int]:
     """A viser server with only the grid and a panel (the browser's baseline frame rate), in a
-    process of its own: this process's viser servers sit behind the lab's door."""
+    process of its own: this process's viser servers sit behind the lab's door. ``moving``: with
+    one box that moves (so the page draws every frame, as a running lesson does)."""
     import subprocess
     import sys
 
     proc = subprocess.Popen(
-        [sys.executable, "-c", REFERENCE],
+        [sys.executable, "-c", REFERENCE, *(["moving"] if moving else [])],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
@@ -176,6 +186,15 @@ def measure(
             time.sleep(2.0)
             ref_fps = [page.evaluate(FPS_JS, seconds * 1000)]
             page.close()
+            moving, moving_port = _reference_server(moving=True)
+            try:
+                page = _open(context, f"http://127.0.0.1:{moving_port}/?fixedDpr=1", ready)
+                time.sleep(2.0)
+                moving_fps = page.evaluate(FPS_JS, seconds * 1000)
+                page.close()
+            finally:
+                moving.kill()
+                moving.wait()
             for lesson in lessons:
                 print(f"  {lesson.id} …", flush=True)
                 url = served.lab.viewer_url(lesson.id) + "?fixedDpr=1"
@@ -216,7 +235,12 @@ def measure(
     ref = statistics.median(ref_fps)
     for row in rows:
         row["ratio"] = row["fps"] / ref if ref > 0 else float("nan")
-    return {"reference_fps": ref, "reference_samples": ref_fps, "rows": rows}
+    return {
+        "reference_fps": ref,
+        "reference_samples": ref_fps,
+        "moving_box_fps": moving_fps,
+        "rows": rows,
+    }
 
 
 def format_table(res: dict[str, Any]) -> str:
@@ -225,6 +249,8 @@ def format_table(res: dict[str, Any]) -> str:
         f"(median of {len(res['reference_samples'])}: "
         + ", ".join(f"{x:.1f}" for x in res["reference_samples"])
         + ")",
+        f"the same page with one box moving (drawn every frame): {res['moving_box_fps']:.1f} "
+        f"frames/s ({res['moving_box_fps'] / res['reference_fps']:.2f} × reference)",
         "",
         "| lesson | frames/s running | × reference (≥ 0.70) | typed → scene p50 | p95 (< 500 ms) |",
         "|---|---:|---:|---:|---:|",
