@@ -18,6 +18,7 @@ import screenshot as tools
 from test_browser import slider_parts, wait_for
 
 from wmr_lab.lab import registry
+from wmr_lab.tools.frames import PLOT_SUMS_JS
 
 pytestmark = pytest.mark.browser
 
@@ -124,15 +125,6 @@ def test_the_main_plot_is_on_screen_without_scrolling(
         page.close()
 
 
-PLOT_SUMS = """() => [...document.querySelectorAll(".uplot")].map((u) => {
-  const c = u.querySelector("canvas"), t = u.querySelector(".u-title");
-  if (!c || !c.width || !c.height) return [t ? t.textContent : "", null];
-  const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
-  let h = 0;
-  for (let i = 0; i < d.length; i += 37) h = (h * 31 + d[i]) | 0;
-  return [t ? t.textContent : "", h]; })"""
-
-
 def test_the_trailer_chart_goes_on_after_switching_tabs(big: Any, lab: tools.LabServer) -> None:
     """Issue 14, item 3: Lesson -> Controls left the trailer's whole-run chart frozen at 0-2 s.
     After two round trips through the Lesson tab, every chart on the Controls tab still changes
@@ -146,10 +138,10 @@ def test_the_trailer_chart_goes_on_after_switching_tabs(big: Any, lab: tools.Lab
             page.get_by_role("tab", name=name, exact=True).click()
             time.sleep(0.5)
         t0 = run.t
-        before = dict(page.evaluate(PLOT_SUMS))
+        before = dict(page.evaluate(PLOT_SUMS_JS))
         wait_for(lambda: run.t >= t0 + 3.0, "3 more seconds")
         time.sleep(0.5)  # the next slow frame has been drawn
-        after = dict(page.evaluate(PLOT_SUMS))
+        after = dict(page.evaluate(PLOT_SUMS_JS))
         whole = [k for k in after if k != registry.get("trailer").main_plot]
         assert whole, f"no chart besides the main plot on the Controls tab: {list(after)}"
         for title in whole:

@@ -30,9 +30,24 @@ FPS_JS = """(ms) => new Promise((done) => {
   requestAnimationFrame(tick);
 })"""
 
-# A per-frame fingerprint of the scene: every node's world matrix, visibility and geometry id.
-WATCH_JS = """(plots) => {
+# Each uPlot chart's title and a strided checksum of its canvas's pixels (null: not drawn).
+PLOT_SUMS_JS = """() => [...document.querySelectorAll(".uplot")].map((u) => {
+  const c = u.querySelector("canvas"), t = u.querySelector(".u-title");
+  if (!c || !c.width || !c.height) return [t ? t.textContent : "", null];
+  const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+  let h = 0;
+  for (let i = 0; i < d.length; i += 37) h = (h * 31 + d[i]) | 0;
+  return [t ? t.textContent : "", h]; })"""
+
+# A per-frame fingerprint of the scene: every node's world matrix, visibility and geometry id;
+# with ``plots``, the charts' pixel checksums too (a paused change may show only there, e.g.
+# slip-curve's μ_τ(λ) curve; a canvas readback, so only when needed).
+WATCH_JS = (
+    """(plots) => {
   const m = window.__viserMutable;
+  const plotSums = """
+    + PLOT_SUMS_JS
+    + """;
   const print = () => {
     let s = "";
     for (const [name, o] of Object.entries(m.nodeRefFromName)) {
@@ -41,16 +56,7 @@ WATCH_JS = """(plots) => {
       s += name + (o.visible ? 1 : 0) + o.matrixWorld.elements.map((e) => e.toFixed(5)).join();
       o.traverse((c) => { if (c.geometry) s += c.geometry.uuid; });
     }
-    // with plots: the plots too (a paused change may show only there, e.g. slip-curve's μ_τ(λ)
-    // curve): a strided checksum of each uPlot canvas's pixels (a readback: only when needed)
-    for (const c of plots ? document.querySelectorAll(".uplot canvas") : []) {
-      if (!c.width || !c.height) continue;
-      const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
-      let h = 0;
-      for (let i = 0; i < d.length; i += 37) h = (h * 31 + d[i]) | 0;
-      s += "|" + h;
-    }
-    return s;
+    return plots ? s + JSON.stringify(plotSums()) : s;
   };
   // one watcher per page (each call of this script replaces the last one's state and loop)
   const token = {};
@@ -63,6 +69,7 @@ WATCH_JS = """(plots) => {
   };
   requestAnimationFrame(tick);
 }"""
+)
 
 
 REFERENCE = """
