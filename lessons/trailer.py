@@ -86,7 +86,7 @@ DT = 0.01
 ORDER = 40
 CAMERA = ((2.0, -10.0, 11.0), (4.5, 2.5, 0.0))
 MAIN_PLOT = ZOOM_TITLE
-FOLLOW = "/robot"
+FOLLOW = "/follow"  # the middle of the rig: the camera keeps tractor and trailer in view
 
 # fmt: off
 PARAMS = (
@@ -270,6 +270,7 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["trailer"] = v.add_vehicle(
         sc, ("l", "r"), WHEEL_RADIUS, WHEEL_WIDTH, 5, name="/robot_trailer", color=TRAILER_COLOR
     )
+    h["follow"] = sc.add_frame("/follow", show_axes=False)
     h["axles"] = v.add_segments(sc, "/icr/axle_lines", 3, thickness=2.0)
     h["construct"] = v.add_segments(sc, "/icr/hitch_line", 1, color=v.GHOST, thickness=1.5)
     h["c0"] = v.add_icr(sc, "/icr/C0", "C₀ tractor", 0.2, 0.6, circle=False)
@@ -343,6 +344,9 @@ def draw(view: Any, h: dict[str, Any], state: np.ndarray, p: Params, history: An
     c0, c1 = (v.clamp_far(c, limit) for c in icrs(state, p, phi))
     c0a, c1a = (None if c is None else np.array(c) for c in (c0, c1))
     p0, axle1 = np.array([x0, y0]), np.asarray(STATE.view(state).axle, dtype=float)
+    # the camera's target: midway between the tractor's middle and the trailer's axle
+    mid = 0.5 * (p0 + 0.5 * l * np.array([math.cos(psi0), math.sin(psi0)]) + axle1)
+    h["follow"].position = (float(mid[0]), float(mid[1]), zb)
     lines = ((p0, psi0, c0a), (p0 + l * v.heading_unit(psi0), psi0 + phi, c0a), (axle1, psi1, c1a))
     segs = [v.axle_segment(q, v.heading_normal(heading), c, half=3.0) for q, heading, c in lines]
     v.set_segments(h["axles"], np.array(segs))  # tractor rear and front, trailer
