@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import msgspec
 import numpy as np
 
@@ -318,3 +320,17 @@ def wait_for(pred, timeout=10.0):
             return True
         time.sleep(0.02)
     return pred()
+
+
+def test_the_lab_lights_its_scenes_without_shadow_maps_or_environment_map() -> None:
+    """Under software WebGL the HDRI stalls the page and each of the default light's three
+    shadow cascades is a render of the scene every frame: both off, the default lights on."""
+    calls: list[tuple[str, tuple[Any, ...], dict[str, Any]]] = []
+
+    class Scene:
+        def __getattr__(self, name: str) -> Any:
+            return lambda *a, **k: calls.append((name, a, k))
+
+    live._light_scene(Scene())
+    assert ("configure_environment_map", (None,), {}) in calls
+    assert ("configure_default_lights", (True,), {"cast_shadow": False}) in calls

@@ -174,8 +174,7 @@ class Session:
         client, lesson = self.client, self.lesson
         gui = client.gui
         gui.configure_theme(show_share_button=False, control_width="large", show_logo=False)
-        client.scene.configure_environment_map(None)  # the HDRI stalls software WebGL
-        client.scene.configure_default_lights(True, cast_shadow=False)
+        _light_scene(client.scene)
         # without the environment map, vertical faces go nearly black: a shared fill light
         client.scene.add_light_hemisphere(
             "/fill_light", sky_color=(255, 255, 255), ground_color=(120, 120, 130)
@@ -686,6 +685,14 @@ def show_equation(lesson: Lesson, md: Any, state: Any, params: Any) -> None:
         md.visible = bool(text)
 
 
+def _light_scene(scene: Any) -> None:
+    """viser's lights without what costs most under software WebGL: no HDRI environment map
+    (it stalls the page for seconds) and no shadow maps (three cascades, each a render of the
+    scene every frame; the lab's floor is flat and the robots sit on it)."""
+    scene.configure_environment_map(None)
+    scene.configure_default_lights(True, cast_shadow=False)
+
+
 class ClassView:
     """The class session of one lesson, drawn once per frame into the lesson's class server.
 
@@ -701,8 +708,7 @@ class ClassView:
         self.cs = lab.classroom[lesson.id]
         gui = server.gui
         gui.configure_theme(show_share_button=False, control_width="large", show_logo=False)
-        server.scene.configure_environment_map(None)
-        server.scene.configure_default_lights(True, cast_shadow=False)
+        _light_scene(server.scene)
         server.scene.add_light_hemisphere(
             "/fill_light", sky_color=(255, 255, 255), ground_color=(120, 120, 130)
         )
@@ -1061,8 +1067,7 @@ class Lab:
                     host="127.0.0.1", port=0, label=lesson.title, verbose=False
                 )
             server.gui.configure_theme(show_share_button=False)
-            server.scene.configure_environment_map(None)
-            server.scene.configure_default_lights(True, cast_shadow=False)
+            _light_scene(server.scene)
             server.on_client_connect(functools.partial(self._connect, lesson, server))
             server.on_client_disconnect(functools.partial(self._disconnect, lesson))
             self.servers[lesson.id] = server
