@@ -185,6 +185,36 @@ def test_pose_fast_path_queues_what_the_viser_setter_queues():
         server.stop()
 
 
+def test_pose_messages_go_on_the_wire_as_viser_would_send_them():
+    """The pose messages' own serialiser (viser 1.1's generic walk replaced for speed) gives
+    the same dict as viser's code, numpy scalars included, and leaves odd values to viser."""
+    from viser import _messages
+
+    v.QuietScene(_NoScene())  # installs it
+    cases = [
+        (_messages.SetPositionMessage, "position", (0.3, -1.25, 0.5)),
+        (_messages.SetPositionMessage, "position", (np.float32(1.5), np.float64(-2.0), 3)),
+        (_messages.SetOrientationMessage, "wxyz", v.quat_yaw(0.7)),
+        (_messages.SetOrientationMessage, "wxyz", (np.float64(1.0), 0, 0, np.float32(0.0))),
+        (_messages.SetPositionMessage, "position", np.array([1.0, 2.0, 3.0])),  # not a tuple
+    ]
+    for cls, attr, value in cases:
+        fast = cls.as_serializable_dict
+        assert hasattr(fast, "generic"), f"{cls.__name__} still uses viser's generic serialiser"
+        msg = cls("/robot/wheel", value)
+        msg.owner = "client-7"
+        got_buffers: list = []
+        want_buffers: list = []
+        got = fast(msg, got_buffers)
+        want = fast.generic(msg, want_buffers)
+        assert repr(got) == repr(want)  # the same keys, values and value types
+        assert [bytes(b) for b in got_buffers] == [bytes(b) for b in want_buffers]
+
+
+class _NoScene:
+    """Enough of a scene for QuietScene's constructor."""
+
+
 # --- the quaternion helpers against scipy's Rotation (scipy writes (x, y, z, w)) ---------------
 def _scipy_wxyz(rot) -> np.ndarray:
     x, y, z, w = rot.as_quat()

@@ -56,7 +56,40 @@ def _pose_messages() -> dict[str, Any]:
         return {}
     if not viser.__version__.startswith("1.1."):
         return {}
+    for cls, attr in (
+        (_messages.SetPositionMessage, "position"),
+        (_messages.SetOrientationMessage, "wxyz"),
+    ):
+        if "as_serializable_dict" not in cls.__dict__:  # once per process
+            cls.as_serializable_dict = _pose_wire_dict(cls, attr)  # type: ignore[method-assign]
     return {"position": _messages.SetPositionMessage, "wxyz": _messages.SetOrientationMessage}
+
+
+def _pose_wire_dict(cls: Any, attr: str) -> Callable[..., dict[str, Any]]:
+    """A pose message's wire dict without viser's generic walk over the dataclass.
+
+    viser 1.1 serialises every message by walking its fields against their type hints (about
+    11 µs for a pose message, which carries a name, a tuple of floats and an owner); a running
+    tab sends 5-10 of them per frame. This builds the same dict directly and hands anything
+    that is not a plain tuple (a numpy array, a wrong length) to viser's own code.
+    ``tests/test_view.py`` compares both on the same messages.
+    """
+    generic = cls.as_serializable_dict
+    kind, n = cls.__name__, _POSE_MESSAGES[attr]
+
+    def as_serializable_dict(self: Any, binary_buffers: Any = None) -> dict[str, Any]:
+        value = getattr(self, attr)
+        if type(value) is not tuple or len(value) != n:
+            return generic(self, binary_buffers)
+        return {
+            "name": self.name,
+            attr: tuple(map(float, value)),
+            "owner": self.owner,
+            "type": kind,
+        }
+
+    as_serializable_dict.generic = generic  # type: ignore[attr-defined]
+    return as_serializable_dict
 
 
 _POSE_MESSAGES = {"position": 3, "wxyz": 4}  # prop -> length
