@@ -291,6 +291,59 @@ def test_a_student_cannot_present_and_the_instructor_can(network: Served) -> Non
     assert not by_role["student"].can_present and by_role["instructor"].can_present
 
 
+def test_a_student_rejoining_never_pauses_the_class(network: Served) -> None:
+    """A student's private tab opened before the instructor presents follows the class run in
+    its own session; its *Rejoin the class* clears that page and moves the tab to the class
+    server. The cleared page used to be drawn once more, and that failed draw paused the class
+    run for everyone ("drawing failed ... on a removed LineSegmentsHandle")."""
+    import urllib.request
+
+    from wmr_lab.tools.client import SyntheticClient, wait_until
+
+    base = f"http://127.0.0.1:{network.port}/api/lessons/{LESSON}"
+    lab = network.lab
+    run = lab.classroom[LESSON].run
+
+    def call(method: str, path: str, body: bytes = b"") -> None:
+        req = urllib.request.Request(
+            f"{base}/{path}?token=tok-door",
+            data=body,
+            method=method,
+            headers={"Content-Type": "application/json"},
+        )
+        urllib.request.urlopen(req, timeout=5).close()
+
+    call("PUT", "presenter", b'{"on": false}')
+    student = _cookie(network, "/join/join-door")
+
+    async def go() -> None:
+        tab = SyntheticClient(network.ws_url(), decode=True, headers={"Cookie": student})
+        await tab.connect()
+        try:
+            assert await wait_until(lambda: any(s.role == "student" for s in _sessions(lab)), 15.0)
+            call("PUT", "presenter", b'{"on": true}')  # the instructor presents: it follows
+            call("POST", "play")
+            assert await wait_until(
+                lambda: tab.gui_uuid("GuiButtonMessage", "Rejoin the class") is not None, 10
+            )
+            await asyncio.sleep(0.5)
+            t0 = run.t
+            await tab.press("GuiButtonMessage", "Rejoin the class", True)
+            follow = lab.class_servers[LESSON]
+            assert await wait_until(lambda: len(follow.get_clients()) == 1, 15.0)
+            await asyncio.sleep(1.0)
+            assert run.error is None, run.error
+            assert run.playing and run.t > t0 + 0.5  # the class kept going
+        finally:
+            await tab.close()
+
+    try:
+        _run(go())
+    finally:
+        call("PUT", "presenter", b'{"on": false}')
+        call("POST", "pause")
+
+
 def test_followers_share_one_broadcast_server_and_can_leave_and_rejoin(network: Served) -> None:
     """Presenter mode on: a student's tab is relayed to the lesson's class server (its scene is
     drawn once for every follower); *Explore on my own* moves the same browser websocket to a

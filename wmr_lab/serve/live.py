@@ -121,6 +121,8 @@ class Session:
         self._last_readout_time = 0.0
         self._last_readout_text = ""
         self._status_text = ""
+        self.retired = False  # its page was cleared for a move to the class server: no more frames
+        self._draw_error_logged = False
         self.frames = 0
         self.last_frame = 0.0  # perf_counter time of this tab's last frame from the sim loop
         # the sim loop's last turn of this tab, for the stride control (see TickCost)
@@ -529,6 +531,8 @@ class Session:
 
     # --- per frame --------------------------------------------------------------------
     def frame(self, wall_dt: float, now: float) -> None:
+        if self.retired:
+            return
         run = self.run
         self.step_s, self.turn_slow = 0.0, False
         if run is self.own_run:  # the class run is stepped once by the classroom
@@ -597,6 +601,8 @@ class Session:
         """
         run = self.run
         with self._draw_lock:
+            if self.retired:
+                return False
             with run.lock:
                 state, params, version = run.state, run.params, run.version
                 show = now - self._last_readout_time >= SLOW_PERIOD if slow is None else slow
@@ -615,9 +621,14 @@ class Session:
                     except Exception as exc:  # a broken view must not take the loop down
                         if _transport_glitch(exc):  # viser's buffer, not the lesson: next frame
                             log.debug("viser's message buffer raced: %r", exc)
-                        else:
+                        elif run is self.own_run:
                             log.error("draw failed in lesson %s: %r", self.lesson.id, exc)
                             run.fail(f"drawing failed ({type(exc).__name__}: {exc})")
+                        elif not self._draw_error_logged:  # one tab's view: the class goes on
+                            self._draw_error_logged = True
+                            log.error(
+                                "draw failed in lesson %s (a class tab): %r", self.lesson.id, exc
+                            )
                 if show:
                     self.view.send_plots()  # data set on fast frames since the last slow one
                 if readouts is not None:
@@ -1022,6 +1033,8 @@ class Lab:
         switch = self.tabs.get(tab or "")
         if session.role != "student" or switch is None:
             return False
+        with session._draw_lock:  # no frame of this tab is being drawn, and none will be
+            session.retired = True
         session.client.scene.reset()
         session.client.gui.reset()
         session.client.flush()
