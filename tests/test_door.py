@@ -197,6 +197,62 @@ def test_big_messages_and_floods_close_the_connection(served: Served) -> None:
     assert _run(flood()) == 1008
 
 
+def test_the_relay_passes_only_what_a_viewer_sends(served: Served) -> None:
+    """A viewer's browser sends its camera and its controls' values. viser's server also takes
+    file uploads (held in memory until complete: a tab could fill the server's memory), share
+    tunnel requests and updates of any field of a control's state; the relay drops
+    those, a value viser cannot cast is ignored, and bytes that are no viser message end the
+    connection with 1003 and a reason."""
+    from wmr_lab.serve.relay import viewer_message_problem  # XX
+    from wmr_lab.tools.client import SyntheticClient, encode_message, wait_until
+
+    for kind in ("ShareUrlRequest", "ShareUrlDisconnect", "FileTransferPart", "NoSuchMessage"):
+        problem, keep_open = viewer_message_problem(encode_message(kind))
+        assert problem and keep_open, kind
+
+    async def go() -> int | None:
+        tab = SyntheticClient(served.ws_url(), decode=True)
+        await tab.connect()
+        try:
+            assert await wait_until(lambda: len(tab.scene_windows) > 3, 15.0)
+            uuid = next(m["uuid"] for (t, _), m in tab.gui.items() if t == "GuiSliderMessage")
+            gui = next(
+                x.client.gui
+                for x in _sessions(served.lab)
+                if uuid in x.client.gui._gui_input_handle_from_uuid
+            )
+            handle = gui._gui_input_handle_from_uuid[uuid]._impl
+            await tab.send(
+                encode_message(
+                    "FileTransferStartUpload",
+                    source_component_uuid=uuid,
+                    transfer_uuid="t-1",
+                    filename="big.bin",
+                    mime_type="application/octet-stream",
+                    part_count=10**9,
+                    size_bytes=10**12,
+                )
+            )
+            # viser sets any field of its handle state that a message names: {"removed": true}
+            # would kill the control (on a class server, for every follower)
+            await tab.send(encode_message("GuiUpdateMessage", uuid=uuid, updates={"removed": True}))
+            await tab.send_gui(uuid, "not a number")
+            await asyncio.sleep(1.0)
+            assert not gui._current_file_upload_states  # the upload never reached viser
+            assert not handle.removed  # nor the crafted update
+            assert not tab.closed_by_server
+            seen = len(tab.scene_windows)
+            assert await wait_until(lambda: len(tab.scene_windows) > seen + 3, 10.0)
+            await tab.send(b"\xc1" * 64)  # no msgpack at all
+            assert await wait_until(lambda: tab.closed_by_server, 10.0)
+            assert tab._ws is not None
+            return tab._ws.close_code
+        finally:
+            await tab.close()
+
+    assert _run(go()) == 1003
+
+
 def test_too_many_viewers_from_one_address_are_refused(served: Served) -> None:
     assert _wait(lambda: not _sessions(served.lab), 45.0), (
         f"the earlier tests' viewers did not leave: {len(_sessions(served.lab))} sessions"

@@ -79,6 +79,36 @@ def install() -> None:
         return original(handler, *args, **kwargs)
 
     ws_server.serve = serve  # type: ignore[misc,assignment]  # the pinned hook (module docstring)
+    _guard_gui_updates()
+
+
+def _guard_gui_updates() -> None:
+    """A control's value that viser cannot cast (a word for a slider, a list for a checkbox)
+    raised inside viser's update handler: a traceback in the instructor's terminal per crafted
+    message. The handler now logs one line and ignores the message (the value is unchanged).
+    viser 1.1 registers ``GuiApi._handle_gui_updates`` when a server is made, so this runs
+    before the lab makes any."""
+    import logging
+
+    from viser import _gui_api
+
+    original = _gui_api.GuiApi._handle_gui_updates
+    if getattr(original, "guarded", False):
+        return
+
+    async def handle(self: Any, client_id: Any, message: Any) -> None:
+        try:
+            await original(self, client_id, message)
+        except (ValueError, TypeError, AssertionError, OverflowError) as exc:
+            logging.getLogger("wmr_lab.door").warning(
+                "ignored a control update from client %s: %s: %s",
+                client_id,
+                type(exc).__name__,
+                exc,
+            )
+
+    handle.guarded = True  # type: ignore[attr-defined]
+    _gui_api.GuiApi._handle_gui_updates = handle  # type: ignore[method-assign]
 
 
 def _gate(inner: Any) -> Any:

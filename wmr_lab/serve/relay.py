@@ -99,6 +99,36 @@ def viewer_page() -> bytes:
     return page[:at] + b"\n" + PAGE_SCRIPT + page[at:]
 
 
+VIEWER_MESSAGES = frozenset({"ViewerCameraMessage", "GuiUpdateMessage", "FileTransferPartAck"})
+"""What a lab viewer's browser sends: its camera, its controls' values, and the acks of a file
+it downloads (measured: a browser driving every control of three lessons sent only the first
+two). viser's servers also take file uploads (kept in memory until complete), share-tunnel
+requests (an outside connection), command-palette and form messages; the lab uses none, and
+the relay drops them before they reach viser."""
+
+
+def viewer_message_problem(data: bytes) -> tuple[str, bool]:
+    """``("", True)`` for a message a viewer may send; otherwise why not, and whether it is
+    only dropped (a known message the lab does not use) rather than ending the connection
+    (bytes that are no viser message at all)."""
+    import msgspec
+
+    try:
+        message = msgspec.msgpack.decode(data)
+    except (msgspec.DecodeError, ValueError):
+        return "not a viewer message", False
+    if not isinstance(message, dict) or not isinstance(message.get("type"), str):
+        return "not a viewer message", False
+    kind = message["type"]
+    if kind not in VIEWER_MESSAGES:
+        return f"{kind} is not taken from viewers", True
+    if kind == "GuiUpdateMessage":
+        updates = message.get("updates")
+        if not isinstance(updates, dict) or set(updates) != {"value"}:
+            return "a control's update carries only its value", True
+    return "", True
+
+
 class _Bucket:
     """A token bucket: ``take()`` is False once a connection sends faster than its rate."""
 
@@ -236,6 +266,13 @@ async def _pump(
             if not bucket.take():
                 await websocket.close(code=1008, reason="too many messages")
                 return
+            problem, keep_open = viewer_message_problem(data)
+            if problem:
+                if not keep_open:
+                    await websocket.close(code=1003, reason=problem)
+                    return
+                log.debug("relay: dropped a message from a %s viewer: %s", role, problem)
+                continue
             if not first:
                 first.append(data)
             try:
