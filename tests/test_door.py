@@ -320,6 +320,37 @@ def test_network_viewers_need_the_class_link(network: Served) -> None:
     assert _run(bare()) in ("status 403", "closed 1008")
 
 
+@pytest.mark.parametrize(
+    "how",
+    [
+        {"headers": {"Authorization": "Bearer nope"}},
+        {"headers": {"X-WMR-Token": "nope"}},
+        {"headers": {"Authorization": "x"}},
+        {"query": "?token=wrong"},
+    ],
+)
+@pytest.mark.parametrize("path", ["/api/lessons", f"/api/lessons/{LESSON}/state", "/"])
+def test_a_wrong_token_reads_nothing_in_network_mode(network: Served, how: dict, path: str):
+    """The gate in front of everything checks the token's value, not only that one is there:
+    a visitor without the class link who sends any Authorization header or ?token= gets the
+    same refusal as one who sends none (the right token reads, for comparison)."""
+    import urllib.error
+    import urllib.request
+
+    def get(query: str, headers: dict[str, str]) -> int:
+        url = f"http://127.0.0.1:{network.port}{path}{query}"
+        try:
+            with urllib.request.urlopen(urllib.request.Request(url, headers=headers), timeout=5):
+                return 200
+        except urllib.error.HTTPError as exc:
+            return exc.code
+
+    want = 401 if path.startswith("/api/") else 403
+    assert get(how.get("query", ""), how.get("headers", {})) == want
+    assert get("?token=tok-door", {}) == 200
+    assert get("", {"Authorization": "Bearer tok-door"}) == 200
+
+
 def test_a_student_cannot_present_and_the_instructor_can(network: Served) -> None:
     student = _cookie(network, "/join/join-door")
     instructor = _cookie(network, "/login?token=tok-door")

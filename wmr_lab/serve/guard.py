@@ -225,12 +225,20 @@ class Guard:
 
     def _has_token(self, scope: Any, headers: dict[str, str]) -> bool:
         assert self.token is not None
-        candidates = []
-        auth = headers.get("authorization", "")
-        if auth.lower().startswith("bearer "):
-            candidates.append(auth[7:].strip())
-        if "x-wmr-token" in headers:
-            candidates.append(headers["x-wmr-token"])
-        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
-        candidates += query.get("token", [])
-        return any(hmac.compare_digest(c.encode(), self.token.encode()) for c in candidates)
+        return carries_token(scope, self.token)
+
+
+def carries_token(scope: Any, token: str) -> bool:
+    """True if an HTTP request carries ``token`` (``Authorization: Bearer``, ``X-WMR-Token`` or
+    ``?token=``), compared timing-safe: a header that is present but wrong does not count."""
+    candidates = []
+    for key, value in scope.get("headers", []):
+        name = key.decode("latin-1").lower()
+        text = value.decode("latin-1")
+        if name == "authorization" and text.lower().startswith("bearer "):
+            candidates.append(text[7:].strip())
+        elif name == "x-wmr-token":
+            candidates.append(text)
+    query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
+    candidates += query.get("token", [])
+    return any(hmac.compare_digest(c.encode(), token.encode()) for c in candidates)

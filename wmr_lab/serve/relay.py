@@ -30,6 +30,7 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from starlette.websockets import WebSocketDisconnect
 
 from wmr_lab.serve import door
+from wmr_lab.serve.guard import carries_token
 
 log = logging.getLogger("wmr_lab.relay")
 
@@ -448,9 +449,7 @@ class NetworkGate:
         headers = scope["headers"]
         query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
         token = (query.get("token") or [None])[0]
-        has_token = any(
-            k.lower() in (b"authorization", b"x-wmr-token") for k, _ in headers
-        ) or bool(token)
+        has_token = self.roles.token is not None and carries_token(scope, self.roles.token)
         role = self.roles.role(_cookies(headers), token)
         if role is None and not has_token:
             if path.startswith("/api/"):  # a script: say what it lacks, as the guard does
