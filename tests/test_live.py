@@ -35,11 +35,39 @@ def test_chart_data_waits_for_a_slow_frame_and_the_last_value_arrives():
     assert gui.sent == [] and view.plots_waiting
     assert float(plot.data[1][0]) == 2.0  # reads see the newest value
     view.send_plots()  # the next slow frame sends only the newest
-    assert len(gui.sent) == 1 and float(gui.sent[0][1][1][0]) == 2.0
+    data = [value for name, value in gui.sent if name == "data"]
+    assert len(data) == 1 and float(data[0][1][0]) == 2.0
     assert not view.plots_waiting
     view.slow_frame = True
     plot.data = (np.arange(3.0), np.zeros(3))  # slow frame: sent at once
-    assert len(gui.sent) == 2 and not view.plots_waiting
+    assert len([1 for name, _ in gui.sent if name == "data"]) == 2 and not view.plots_waiting
+
+
+def test_a_chart_without_a_fixed_range_gets_one_from_its_finite_values():
+    """uPlot's auto range counts NaN (a marker series shown at one x only) as a value, and the
+    chart then draws nothing: Ackermann's main plot was empty. The y range is worked out from
+    the finite values instead, padded, and sent again only when the values leave it."""
+    gui = FakeGui()
+    view = live.ViewContext(scene=None, gui=gui)
+    plot = view.add_plot("t", "φ (°)", [("cot", (1, 2, 3)), ("now", (4, 5, 6))])
+    gui.sent.clear()
+    x = np.linspace(-40, 40, 9)
+    marker = np.where(np.arange(9) == 6, 0.5, np.nan)
+    plot.data = (x, np.linspace(0.2, 0.6, 9), marker)
+    scales = [value for name, value in gui.sent if name == "scales"]
+    assert len(scales) == 1
+    lo, hi = scales[0]["y"]["range"]
+    assert scales[0]["y"]["auto"] is False and scales[0]["x"]["auto"] is True
+    assert np.isfinite([lo, hi]).all() and lo < 0.2 and hi > 0.6 and hi - lo < 0.5
+    plot.data = (x, np.linspace(0.25, 0.55, 9), marker)  # inside, most of it: kept
+    assert len([1 for name, _ in gui.sent if name == "scales"]) == 1
+    plot.data = (x, np.full(9, 0.667), np.full(9, np.nan))  # constant: a padded range round it
+    lo, hi = [value for name, value in gui.sent if name == "scales"][-1]["y"]["range"]
+    assert lo < 0.667 < hi and hi - lo > 0.05
+    fixed = view.add_plot("f", "t", [("y", (1, 2, 3))], y_range=(0.0, 1.0))
+    gui.sent.clear()
+    fixed.data = (x, marker)
+    assert [name for name, _ in gui.sent] == ["data"]  # a fixed range is left alone
 
 
 class FakeTicks:

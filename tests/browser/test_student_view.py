@@ -121,6 +121,30 @@ def test_the_main_plot_is_on_screen_without_scrolling(
         for name in ("Restart", "Check"):
             b = page.get_by_role("button", name=name, exact=True).bounding_box()
             assert b is not None and 0 <= b["y"] and b["y"] + b["height"] <= VIEW["height"], name
+        # and it draws its curves: coloured pixels on its canvas (axes and grid are grey). An
+        # auto-ranged chart with a NaN in a series used to draw no curve and no y axis at all
+        coloured = wait_for(
+            lambda: page.evaluate(
+                """(title) => {
+                  for (const u of document.querySelectorAll(".uplot")) {
+                    const t = u.querySelector(".u-title");
+                    if (!t || t.textContent.trim() !== title) continue;
+                    const c = u.querySelector("canvas");
+                    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+                    let n = 0;
+                    for (let i = 0; i < d.length; i += 4) {
+                      const hi = Math.max(d[i], d[i + 1], d[i + 2]);
+                      const lo = Math.min(d[i], d[i + 1], d[i + 2]);
+                      if (d[i + 3] > 200 && hi - lo > 80) n++;
+                    }
+                    return n >= 40 ? n : null;
+                  }
+                  return null; }""",
+                lesson.main_plot,
+            ),
+            f"curves drawn in the main plot {lesson.main_plot!r}",
+        )
+        assert coloured >= 40
     finally:
         page.close()
 

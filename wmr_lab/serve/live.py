@@ -649,7 +649,7 @@ class Session:
             self.readout_md.content = text
 
 
-MAIN_PANEL_HEIGHT = 390  # px: the main plot's panel, above the controls
+MAIN_PANEL_HEIGHT = 440  # px: the main plot's panel, above the controls
 
 
 def _main_plot_panel(gui: Any, lesson: Lesson) -> Any:

@@ -19,10 +19,15 @@ class Plot:
     arrives (the session draws a slow frame while any chart has data waiting).
     """
 
-    def __init__(self, handle: Any, view: ViewContext) -> None:
+    def __init__(self, handle: Any, view: ViewContext, scales: dict[str, Any] | None = None):
         self._handle = handle
         self._view = view
         self._pending: Any = None
+        # a chart without a fixed y range gets one worked out here from its finite values:
+        # uPlot's own auto range takes NaN (a series' gaps, a marker shown at one x only) as a
+        # number, and the chart then draws no curve and no y axis at all
+        self._scales = scales
+        self._y_range: tuple[float, float] | None = None
 
     @property
     def data(self) -> Any:
@@ -31,10 +36,18 @@ class Plot:
     @data.setter
     def data(self, value: Any) -> None:
         if self._view.slow_frame:
-            self._handle.data = value
+            self._put(value)
             self._pending = None
         else:
             self._pending = value
+
+    def _put(self, value: Any) -> None:
+        if self._scales is not None:
+            wanted = auto_y_range(value[1:], self._y_range)
+            if wanted is not None and wanted != self._y_range:
+                self._y_range = wanted
+                self._handle.scales = {**self._scales, "y": {"auto": False, "range": wanted}}
+        self._handle.data = value
 
     @property
     def waiting(self) -> bool:
@@ -42,10 +55,34 @@ class Plot:
 
     def send(self) -> None:
         if self._pending is not None:
-            self._handle.data, self._pending = self._pending, None
+            value, self._pending = self._pending, None
+            self._put(value)
 
     def __getattr__(self, attr: str) -> Any:
         return getattr(self._handle, attr)
+
+
+def auto_y_range(
+    series: Sequence[Any], current: tuple[float, float] | None
+) -> tuple[float, float] | None:
+    """A y range for these series' finite values (None when there are none): the values' span
+    padded by 8 %, kept while the values stay inside ``current`` and fill over a third of it
+    (so a chart whose values drift does not rescale every frame)."""
+    import numpy as np
+
+    values = [np.asarray(s, dtype=float).ravel() for s in series]
+    finite = np.concatenate(values) if values else np.zeros(0)
+    finite = finite[np.isfinite(finite)]
+    if finite.size == 0:
+        return None
+    lo, hi = float(finite.min()), float(finite.max())
+    if current is not None:
+        c_lo, c_hi = current
+        if c_lo <= lo and hi <= c_hi and (hi - lo) >= (c_hi - c_lo) / 3:
+            return current
+    span = hi - lo
+    pad = 0.08 * span if span > 1e-12 * max(1.0, abs(hi)) else max(0.1 * abs(hi), 1e-3)
+    return (lo - pad, hi + pad)
 
 
 @dataclass
@@ -65,7 +102,7 @@ class ViewContext:
     main_plot: str | None = None  # the lesson's MAIN_PLOT title
     main_box: Any = None  # the GUI container at the top of the panel that holds it
 
-    MAIN_HEIGHT = 220  # px: the main plot is at least this tall
+    MAIN_HEIGHT = 204  # px: the main plot is at least this tall (its canvas: 200 px and more)
 
     @property
     def plots_waiting(self) -> bool:
@@ -123,6 +160,6 @@ class ViewContext:
             handle = self.gui.add_uplot(
                 data, tuple(ser), title=title, scales=scales, axes=axes, height=height, **uplot
             )
-        plot = Plot(handle, self)
+        plot = Plot(handle, self, scales=dict(scales) if y_range is None else None)
         self.plots.append(plot)
         return plot
