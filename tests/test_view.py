@@ -208,6 +208,7 @@ def test_pose_messages_go_on_the_wire_as_viser_would_send_them():
         got = fast(msg, got_buffers)
         want = fast.generic(msg, want_buffers)
         assert repr(got) == repr(want)  # the same keys, values and value types
+        assert attr in got and got["type"] == cls.__name__
         assert [bytes(b) for b in got_buffers] == [bytes(b) for b in want_buffers]
 
 
