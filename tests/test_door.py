@@ -253,6 +253,48 @@ def test_the_relay_passes_only_what_a_viewer_sends(served: Served) -> None:
     assert _run(go()) == 1003
 
 
+def test_long_work_from_the_tabs_is_capped_lab_wide(served: Served) -> None:
+    """A tab's Download (and a reproduction) runs on a thread of its own; at most HEAVY_JOBS
+    run at once across the lab. With every slot taken, a press is answered "busy" and starts
+    nothing; once a slot is free, the same press prepares the file."""
+    from wmr_lab.serve import live
+    from wmr_lab.tools.client import SyntheticClient, wait_until
+
+    lab = served.lab
+    for _ in range(live.HEAVY_JOBS):
+        assert lab.heavy.acquire(blocking=False)
+    held = live.HEAVY_JOBS
+
+    async def go() -> None:
+        nonlocal held
+        tab = SyntheticClient(served.ws_url(), decode=True)
+        await tab.connect()
+        try:
+            assert await wait_until(
+                lambda: tab.gui_uuid("GuiButtonMessage", "Download this run") is not None, 15
+            )
+            await tab.press("GuiButtonMessage", "Download this run", True)
+            assert await wait_until(lambda: tab.saw_text("The lab is busy"), 10.0)
+            assert not any(t.name == "export" for t in threading.enumerate())
+            lab.heavy.release()
+            held -= 1
+            await tab.press("GuiButtonMessage", "Download this run", True)
+            assert await wait_until(
+                lambda: any(m.get("type") == "FileTransferStartDownload" for m in tab.messages),
+                30.0,
+            )
+        finally:
+            await tab.close()
+
+    try:
+        _run(go())
+    finally:
+        for _ in range(held):
+            lab.heavy.release()
+    assert _wait(lambda: lab.heavy.acquire(blocking=False))  # every slot came back
+    lab.heavy.release()
+
+
 def test_too_many_viewers_from_one_address_are_refused(served: Served) -> None:
     assert _wait(lambda: not _sessions(served.lab), 45.0), (
         f"the earlier tests' viewers did not leave: {len(_sessions(served.lab))} sessions"

@@ -468,10 +468,24 @@ class Session:
             self.client.add_notification("Action failed", str(exc), color="red")
         self._sync_inputs()
 
+    def _lab_is_busy(self, what: str) -> bool:
+        """Take one of the lab's HEAVY_JOBS slots, or tell the student it is busy (True)."""
+        if self.lab.heavy.acquire(blocking=False):
+            return False
+        self.client.add_notification(
+            what,
+            "The lab is busy with other tabs' downloads and reproductions; try again in a "
+            "few seconds.",
+            auto_close_seconds=5.0,
+        )
+        return True
+
     def _on_task(self, task: Task, md: Any) -> None:
         """Long work (a reproduction) on a thread of its own, its progress shown in the tab."""
         if task.name in self._tasks_running:
             self.client.add_notification(task.label, "Already running; please wait.")
+            return
+        if self._lab_is_busy(task.label):
             return
         self._tasks_running.add(task.name)
         params = self.run.params
@@ -489,6 +503,7 @@ class Session:
                 md.content = f"**{task.label} failed:** {type(exc).__name__}: {exc}"
             finally:
                 self._tasks_running.discard(task.name)
+                self.lab.heavy.release()
 
         threading.Thread(target=work, name=f"task-{task.name}", daemon=True).start()
 
@@ -496,6 +511,8 @@ class Session:
         """This tab's run (its last 60 s, with its parameter changes) as one HTML file."""
         if "download" in self._tasks_running:
             self.client.add_notification("Download this run", "Already preparing it; please wait.")
+            return
+        if self._lab_is_busy("Download this run"):
             return
         self._tasks_running.add("download")
         run = self.run
@@ -511,6 +528,7 @@ class Session:
                 self.client.add_notification("Download failed", str(exc), color="red")
             finally:
                 self._tasks_running.discard("download")
+                self.lab.heavy.release()
 
         threading.Thread(target=work, name="export", daemon=True).start()
 
@@ -649,6 +667,7 @@ class Session:
             self.readout_md.content = text
 
 
+HEAVY_JOBS = 2  # downloads and reproductions running at once, lab-wide
 MAIN_PANEL_HEIGHT = 440  # px: the main plot's panel, above the controls
 
 
@@ -962,6 +981,9 @@ class Lab:
         # serves the app); viewer URLs are made from it
         self.base_url = base_url
         self.relay_secret = secrets.token_urlsafe(32)  # the relay's key to the internal ports
+        # long work a tab's button starts (a download, a reproduction) runs at most HEAVY_JOBS at
+        # once lab-wide: twenty tabs pressing Download every 50 ms took a neighbour to 3 fps
+        self.heavy = threading.BoundedSemaphore(HEAVY_JOBS)
         self.classroom = Classroom(self.lessons)
         self.servers: dict[str, Any] = {}
         self.class_servers: dict[str, Any] = {}  # the followers' broadcast servers
