@@ -233,3 +233,19 @@ def test_restart_and_reset_over_http_mean_what_the_viewer_buttons_mean() -> None
         s = c.post(f"{base}/reset").json()
         assert s["t"] == 0.0 and s["playing"] is False and s["speed"] == 1.0
         assert abs(c.get(f"{base}/params").json()["steer"] - 0.3490658503988659) < 1e-12
+
+
+def test_a_next_pressed_before_a_fresh_wait_does_not_skip_a_step(client: TestClient) -> None:
+    """``POST /next`` while no demo waits used to stay set, and the demo's next wait returned
+    at once (a skipped step). A demo's first poll of a step says ``fresh``: it forgets that
+    Next; a plain wait (a script's re-poll) still sees a Next that came in between."""
+    base = "/api/lessons/icr"
+    assert client.post(f"{base}/next").status_code == 200
+    fresh = client.post(f"{base}/next/wait", json={"timeout": 0.2, "fresh": True})
+    assert fresh.status_code == 200 and fresh.json() == {"next": False}
+    assert client.post(f"{base}/next").status_code == 200
+    again = client.post(f"{base}/next/wait", json={"timeout": 0.2})
+    assert again.json() == {"next": True}
+    assert client.post(f"{base}/next/wait", json={"timeout": 0.1}).json() == {"next": False}
+    bad = client.post(f"{base}/next/wait", json={"timeout": 0.1, "fresh": "maybe"})
+    assert bad.status_code == 422 and "fresh" in bad.text

@@ -283,10 +283,9 @@ class HttpDriver:
         return self._call("GET", self._l("/readouts"))
 
     def wait_next(self, prompt: str) -> None:
-        while not self._call("POST", self._l("/next/wait"), {"timeout": 20.0}, timeout=30.0)[
-            "next"
-        ]:
-            pass
+        body = {"timeout": 20.0, "fresh": True}  # as the in-process wait: a stale Next is dropped
+        while not self._call("POST", self._l("/next/wait"), body, timeout=30.0)["next"]:
+            body = {"timeout": 20.0, "fresh": False}  # the same step: keep what came meanwhile
 
     def ramp(self, name: str, start: float, end: float, seconds: float) -> None:
         t0 = self._state()["t"]

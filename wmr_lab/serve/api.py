@@ -44,6 +44,9 @@ class AdvanceBody(BaseModel):
 
 class WaitBody(BaseModel):
     timeout: float = Field(20.0, ge=0, le=60)
+    fresh: bool = Field(
+        False, description="forget a Next pressed before this wait (a demo's first poll of a step)"
+    )
 
 
 class DemoRunner:
@@ -298,6 +301,8 @@ def make_router(
         waiting request holds no worker thread, so it can neither starve the other routes nor
         keep the process alive after the server stopped.)"""
         cs = cs_of(lesson_id)
+        if body.fresh:  # a Next pressed while nobody waited does not skip this step
+            cs.next_event.clear()
         loop = asyncio.get_running_loop()
         deadline = loop.time() + body.timeout
         while True:
