@@ -739,7 +739,7 @@ def _judge_line(traj: Trajectory) -> Verdict:
         return wrong
     p, s = traj.params, traj.params.model
     if abs(p.speed - reproduce.LINE_SPEED) > 1e-9:
-        return not_yet(f"v = {p.speed:.2f} m/s.", hint="press Paper: PID, line 0.1 m/s")
+        return not_yet(f"v = {p.speed:.2f} m/s.", hint="press Paper: PID, ramp 0.1 m/s")
     t, ex, stop = traj.state("t"), np.abs(traj.state("err_x")), s.trajectory.duration
     if t[-1] < stop + 12.0:
         return not_yet(
@@ -782,7 +782,7 @@ EXERCISES = (
     ),
     Exercise(
         "paper-line",
-        "Press Paper: PID, line 0.1 m/s and let it run past t = 52 s (x_d stops at t = 40 s); "
+        "Press Paper: PID, ramp 0.1 m/s and let it run past t = 52 s (x_d stops at t = 40 s); "
         'compare max |e_x| with the lecture\'s "about half a meter".',
         _judge_line,
         "The stop starts a second transient of the under-damped PID.",
@@ -838,8 +838,8 @@ ACTIONS = (
     ),
     Action(
         "paper_line",
-        "Paper: PID, line 0.1 m/s",
+        "Paper: PID, ramp 0.1 m/s",
         _paper_case("PID", "ramp", reproduce.LINE_SPEED),
-        "Slide 22's straight line: x_d ramps to 4 m and holds",
+        "Slide 22's straight line (Reference path: ramp): x_d ramps to 4 m and holds",
     ),
 )

@@ -9,7 +9,7 @@ circle), and writes every case with the assumptions used as JSON.
 The straight line is the lecture's: "X_d to go up in a ramp like this and stay at the same
 place" (slide 22), so x_d ramps to :data:`LINE_LENGTH` = 4 m at 0.1 m/s and then holds, and
 the run lasts 60 s, past the error's largest peak about ten seconds after the stop.  It is
-the same run as the live lesson's **Paper: PID, line 0.1 m/s** case (lessons/slip_control.py;
+the same run as the live lesson's **Paper: PID, ramp 0.1 m/s** case (lessons/slip_control.py;
 a test checks that both give the same maximum x error).  The under-damped PID (zeta = 0.053)
 lags 0.44 m behind during the ramp; the stop starts a second transient that adds to the
 first one's ringing: max x error 0.65 m.  An unbounded ramp would never stop and would
