@@ -483,6 +483,15 @@ def _ex_scrub(traj: Trajectory) -> Verdict:
 
 
 def _ex_circle(traj: Trajectory) -> Verdict:
+    p = traj.params
+    r_set = p.model.mismatch.radius if abs(p.steer) >= STRAIGHT else None
+    if r_set is None or abs(abs(r_set) - 3.0) > 0.1:  # the settings first: no waiting for that
+        now = "no circle" if r_set is None else f"{abs(r_set):.3f} m"
+        phi = math.degrees(math.atan(p.wheelbase / 3.0))
+        return not_yet(
+            f"'Turning radius R' reads {now} with these settings, not 3.0 m (± 0.1 m).",
+            f"R = l cot φ at 100 %: with l = {p.wheelbase:.2f} m, φ ≈ {phi:.1f}° gives 3 m",
+        )
     run = _recent(traj)
     turned = math.degrees(float(np.ptp(run.state("psi")))) if len(run.t) else 0.0
     if turned < 90.0:

@@ -415,6 +415,16 @@ CHECKS = (
 
 # --------------------------------------------------------------------------- exercises
 def _judge_circle(traj: Trajectory) -> Verdict:
+    p = traj.params
+    r_set = kin.bicycle_turning_radius(p.steer, p.wheelbase)
+    if r_set is None or abs(abs(r_set) - 2.0) > 0.05:  # the settings first: no waiting for that
+        now = "no circle (φ = 0)" if r_set is None else f"{r_set:.2f} m"
+        phi = math.degrees(math.atan(p.wheelbase / 2.0))
+        return not_yet(
+            f"'Turning radius R = l cot φ' reads {now} with these settings, not ±2.00 m.",
+            hint=f"R = l cot φ: with Wheelbase l = {p.wheelbase:.2f} m, φ ≈ {phi:.0f}° gives "
+            "R ≈ 2 m",
+        )
     i = traj.since_last_change()
     psi, xy = traj.state("psi")[i:], traj.states[i:, :2]
     turned = math.degrees(abs(psi[-1] - psi[0])) if len(psi) else 0.0
@@ -427,7 +437,7 @@ def _judge_circle(traj: Trajectory) -> Verdict:
     if abs(radius - 2.0) > 0.05:
         return not_yet(
             f"the path is a circle of radius {radius:.2f} m, not 2.00 m.",
-            hint="R = l cot φ: with Wheelbase l = 1.20 m, φ ≈ 31° gives R ≈ 2 m",
+            hint="keep the settings and let it drive on: the path since your last change counts",
         )
     return yes(
         f"the rear-axle midpoint turned {turned:.0f}° round a circle of radius {radius:.2f} m "

@@ -290,6 +290,10 @@ def test_exercise_circle_fits_the_driven_path():
     v = _go(6.0).check_exercise("circle-3m")  # 20°: 3.297 m
     assert not v.passed and f"{1.2 / math.tan(math.radians(20)):.3f} m" in v.message
     assert not _go(2.0, steer=math.radians(22)).check_exercise("circle-3m").passed  # < 90°
+    # a wrong setting is named at once, before any driving
+    first = LessonRun(L, {"steer": math.radians(30)}).check_exercise("circle-3m")
+    r = 1.2 / math.tan(math.radians(30))
+    assert not first.passed and f"reads {r:.3f} m" in first.message, first.message
 
 
 @pytest.mark.parametrize("ack", [100.0, 40.0])

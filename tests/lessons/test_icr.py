@@ -199,6 +199,11 @@ def test_circle_exercise_passes_at_two_metres_and_fails_at_the_default():
     assert not bad.passed and f"{1.2 / math.tan(math.radians(20)):.2f} m" in bad.message
     short = _played(2.0, steer=math.radians(31)).check_exercise("circle-2m")
     assert not short.passed and "57°" in short.message  # Ω t = v tan φ / l · 2 s = 57°
+    # a wrong setting is named at once, before any driving, with the φ that would do
+    first = LessonRun(L, {"wheelbase": 1.5}).check_exercise("circle-2m")
+    r = 1.5 / math.tan(math.radians(20))
+    assert not first.passed and f"reads {r:.2f} m" in first.message, first.message
+    assert f"φ ≈ {math.degrees(math.atan(1.5 / 2)):.0f}°" in first.message
 
 
 def test_detune_exercise_is_judged_from_the_slip_history():
