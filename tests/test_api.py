@@ -205,3 +205,12 @@ def test_run_to_html_is_the_same_page_as_the_export() -> None:
     run.advance(3.0)
     page = run.to_html(3.0)
     assert "Truck and trailer" in page and "Speed v" in page and "-1.5 m/s" in page
+
+
+def test_the_browser_finds_a_favicon(client) -> None:
+    """Every browser asks for /favicon.ico (the index and viser's viewer page): a 404 there was
+    the one error in a clean page's console. The index also links it."""
+    r = client.get("/favicon.ico")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("image/svg+xml")
+    assert r.content.startswith(b"<svg")
+    assert 'href="/static/favicon.svg"' in client.get("/").text
