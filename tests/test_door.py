@@ -215,12 +215,24 @@ def test_the_relay_passes_only_what_a_viewer_sends(served: Served) -> None:
         await tab.connect()
         try:
             assert await wait_until(lambda: len(tab.scene_windows) > 3, 15.0)
-            uuid = next(m["uuid"] for (t, _), m in tab.gui.items() if t == "GuiSliderMessage")
-            gui = next(
-                x.client.gui
-                for x in _sessions(served.lab)
-                if uuid in x.client.gui._gui_input_handle_from_uuid
-            )
+
+            def slider() -> str | None:
+                return next(
+                    (m["uuid"] for (t, _), m in tab.gui.items() if t == "GuiSliderMessage"), None
+                )
+
+            def its_gui() -> Any:
+                return next(
+                    (
+                        x.client.gui
+                        for x in _sessions(served.lab)
+                        if slider() in x.client.gui._gui_input_handle_from_uuid
+                    ),
+                    None,
+                )
+
+            assert await wait_until(lambda: its_gui() is not None, 15.0)
+            uuid, gui = slider(), its_gui()
             handle = gui._gui_input_handle_from_uuid[uuid]._impl
             await tab.send(
                 encode_message(
@@ -391,6 +403,33 @@ def test_a_wrong_token_reads_nothing_in_network_mode(network: Served, how: dict,
     assert get(how.get("query", ""), how.get("headers", {})) == want
     assert get("?token=tok-door", {}) == 200
     assert get("", {"Authorization": "Bearer tok-door"}) == 200
+
+
+def test_a_students_api_write_is_refused_as_a_students(network: Served) -> None:
+    """A student's browser (class cookie) that tries an API write gets 403 saying students
+    cannot change the class; a stranger without cookie or token gets 401 asking for the token;
+    the state is unchanged either way."""
+    import json
+    import urllib.error
+    import urllib.request
+
+    base = f"http://127.0.0.1:{network.port}/api/lessons/{LESSON}"
+    student = _cookie(network, "/join/join-door")
+    before = network.lab.classroom[LESSON].run.playing
+
+    def post(headers: dict[str, str]) -> tuple[int, str]:
+        req = urllib.request.Request(f"{base}/play", data=b"", method="POST", headers=headers)
+        try:
+            with urllib.request.urlopen(req, timeout=5) as r:
+                return r.status, ""
+        except urllib.error.HTTPError as exc:
+            return exc.code, json.loads(exc.read())["detail"]
+
+    code, detail = post({"Cookie": student})
+    assert code == 403 and "student" in detail, detail
+    code, detail = post({})
+    assert code == 401 and "token" in detail, detail
+    assert network.lab.classroom[LESSON].run.playing == before
 
 
 def test_a_student_cannot_present_and_the_instructor_can(network: Served) -> None:

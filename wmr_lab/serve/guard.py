@@ -32,6 +32,7 @@ from urllib.parse import parse_qs, urlsplit
 SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 HEAVY_READS = ("/trajectory", "/export")  # GETs that build a whole run: rate-limited per client
 # headers a request may carry once: two Origin (or Host) headers are refused with 403
+ROLE_SCOPE_KEY = "wmr.role"  # set by the network gate: the browser's role from its cookie
 SINGLE_HEADERS = frozenset({"host", "origin", "sec-fetch-site"})
 _SURROGATE_ESCAPE = re.compile(rb"\\u[dD][89a-fA-F]")
 
@@ -173,6 +174,14 @@ class Guard:
                 await self._deny(send, 403, "cross-site request refused")
                 return
             if self.token is not None and not self._has_token(scope, headers):
+                if scope.get(ROLE_SCOPE_KEY) == "student":  # a class member, not a stranger
+                    await self._deny(
+                        send,
+                        403,
+                        "a student's browser cannot change the class session: the instructor's "
+                        "browser (logged in) or a script with the lab's token can",
+                    )
+                    return
                 await self._deny(
                     send, 401, "this lab is on the network: state-changing requests need its token"
                 )

@@ -30,7 +30,7 @@ from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from starlette.websockets import WebSocketDisconnect
 
 from wmr_lab.serve import door
-from wmr_lab.serve.guard import carries_token
+from wmr_lab.serve.guard import ROLE_SCOPE_KEY, carries_token
 
 log = logging.getLogger("wmr_lab.relay")
 
@@ -472,6 +472,7 @@ class NetworkGate:
             )
             await send({"type": "http.response.body", "body": body})
             return
+        scope = {**scope, ROLE_SCOPE_KEY: role}  # the guard words its refusals by it
         if role == "instructor" and self.roles.token:
             xsrf = next((v for k, v in headers if k.lower() == b"x-xsrf-token"), None)
             cookie = _cookies(headers).get(XSRF_COOKIE)
