@@ -267,3 +267,29 @@ def test_api_reset_restores_1x_speed_like_the_viewer(client: TestClient) -> None
     assert state["speed"] == 1.0 and state["playing"] is False and state["t"] == 0.0
     default = registry.get("icr").defaults()["steer"]
     assert client.get("/api/lessons/icr/params").json()["steer"] == default
+
+
+@pytest.mark.parametrize(
+    ("method", "path", "body", "says"),
+    [
+        ("put", "/api/lessons/icr/speed", '{"speed": true}', "valid number"),
+        ("put", "/api/lessons/icr/speed", '{"speed": "2"}', "valid number"),
+        ("post", "/api/lessons/icr/advance", '{"seconds": true}', "valid number"),
+        ("post", "/api/lessons/icr/advance", '{"seconds": NaN}', "finite number"),
+        ("post", "/api/lessons/icr/next/wait", '{"timeout": NaN}', "finite number"),
+        ("put", "/api/lessons/icr/presenter", '{"on": 1e-400}', "valid boolean"),
+        ("put", "/api/lessons/icr/presenter", '{"on": 1}', "valid boolean"),
+        ("post", "/api/lessons/icr/next/wait", '{"timeout": 0.1, "fersh": true}', "Extra inputs"),
+    ],
+)
+def test_bodies_are_taken_as_written(client, method, path, body, says) -> None:
+    """true is no number, NaN gets "finite" (not "less than or equal to 60"), 1e-400 is no
+    switch, and a misspelt field is an error instead of a silent default."""
+    before = client.get("/api/lessons/icr/state").json()
+    r = getattr(client, method)(path, content=body, headers={"Content-Type": "application/json"})
+    assert r.status_code == 422, r.text
+    assert says in r.text, r.text
+    after = client.get("/api/lessons/icr/state").json()
+    assert {k: after[k] for k in ("speed", "t", "presenter")} == {
+        k: before[k] for k in ("speed", "t", "presenter")
+    }

@@ -14,7 +14,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, HTTPException, Query
 from fastapi.responses import PlainTextResponse, Response
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from wmr_lab.lab import demo as demos
 from wmr_lab.lab.classroom import Classroom, ClassSession
@@ -26,23 +26,31 @@ from wmr_lab.physics.errors import BusyError, UnknownNameError
 WAIT_POLL = 0.05  # s: how often a pending /next/wait looks for Next or a shutdown
 
 
-class SpeedBody(BaseModel):
+class StrictBody(BaseModel):
+    """A request body taken as written: a number is a JSON number (not true, not "2"), finite;
+    a switch is true or false; an unknown field is an error, not ignored (a typo would
+    otherwise fall back to the default silently)."""
+
+    model_config = ConfigDict(strict=True, allow_inf_nan=False, extra="forbid")
+
+
+class SpeedBody(StrictBody):
     speed: float = Field(..., description="simulation speed factor, in (0, 100]")
 
 
-class CaptionBody(BaseModel):
+class CaptionBody(StrictBody):
     text: str = Field("", max_length=2000)
 
 
-class PresenterBody(BaseModel):
+class PresenterBody(StrictBody):
     on: bool
 
 
-class AdvanceBody(BaseModel):
+class AdvanceBody(StrictBody):
     seconds: float = Field(..., ge=0, le=60, description="simulated seconds to advance (≤ 60)")
 
 
-class WaitBody(BaseModel):
+class WaitBody(StrictBody):
     timeout: float = Field(20.0, ge=0, le=60)
     fresh: bool = Field(
         False, description="forget a Next pressed before this wait (a demo's first poll of a step)"
