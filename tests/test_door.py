@@ -168,7 +168,7 @@ def test_a_foreign_origin_websocket_is_refused(served: Served) -> None:
             return f"closed {exc.rcvd.code if exc.rcvd else None}"
         return "open"
 
-    assert _run(go()) in ("status 403", "closed 1008")
+    assert _run(go()) == "closed 1008"  # accepted, then closed with the reason (no data)
 
 
 def test_big_messages_and_floods_close_the_connection(served: Served) -> None:
@@ -317,20 +317,23 @@ def test_too_many_viewers_from_one_address_are_refused(served: Served) -> None:
         opened, results = [], []
         try:
             for _ in range(5):
-                try:
-                    ws = await _open(served.ws_url())
-                except websockets.exceptions.InvalidStatus as exc:
-                    results.append(f"refused {exc.response.status_code}")
-                    continue
+                ws = await _open(served.ws_url())
                 opened.append(ws)
-                results.append("open")
+                try:  # a viewer let in gets its page's first window
+                    await asyncio.wait_for(ws.recv(), 10)
+                    results.append("open")
+                except websockets.exceptions.ConnectionClosed as exc:  # refused, with a reason
+                    results.append(
+                        f"closed {exc.rcvd.code}: {exc.rcvd.reason}" if exc.rcvd else "?"
+                    )
         finally:
             for ws in opened:
                 await ws.close()
         return results
 
     results = _run(go())  # the fixture's cap is 3 viewers per address
-    assert results == ["open"] * 3 + ["refused 403"] * 2, results
+    refused = "closed 1013: too many viewers from this address"
+    assert results == ["open"] * 3 + [refused] * 2, results
 
 
 # --- network mode ----------------------------------------------------------------------------
@@ -371,7 +374,7 @@ def test_network_viewers_need_the_class_link(network: Served) -> None:
             return f"closed {exc.rcvd.code if exc.rcvd else None}"
         return "open"
 
-    assert _run(bare()) in ("status 403", "closed 1008")
+    assert _run(bare()) == "closed 1008"
 
 
 @pytest.mark.parametrize(

@@ -182,6 +182,10 @@ def test_a_foreign_origin_and_a_25th_viewer_per_address_are_refused(lab: Any) ->
         except websockets.exceptions.InvalidStatus as exc:
             return f"refused {exc.response.status_code}"
         opened.append(ws)
+        try:  # a viewer let in gets its page's first window; a refused one a close and why
+            await asyncio.wait_for(ws.recv(), 15)
+        except websockets.exceptions.ConnectionClosed as exc:
+            return f"closed {exc.rcvd.code}: {exc.rcvd.reason}" if exc.rcvd else "closed"
         return "open"
 
     opened: list[Any] = []
@@ -194,8 +198,9 @@ def test_a_foreign_origin_and_a_25th_viewer_per_address_are_refused(lab: Any) ->
         return evil, many
 
     evil, many = run_coroutine(go())
-    assert evil == "refused 403"
-    assert many[:24] == ["open"] * 24 and set(many[24:]) == {"refused 403"}, many
+    assert evil.startswith("closed 1008: cross-origin request from 'http://evil.example'"), evil
+    too_many = "closed 1013: too many viewers from this address"
+    assert many[:24] == ["open"] * 24 and set(many[24:]) == {too_many}, many
 
 
 def test_a_student_cannot_present_stop_or_advance_even_with_crafted_messages(lab: Any) -> None:

@@ -174,21 +174,21 @@ def make_relay_router(lab: Any, admit: Any, settings: RelaySettings | None = Non
 
     @router.websocket("/lessons/{lesson_id}")
     async def relay(websocket: WebSocket, lesson_id: str) -> None:
-        if not known(lesson_id):
-            await websocket.close(code=1008, reason="no such lesson")
-            return
-        role, reason = admit(websocket)
-        if role is None:
-            await websocket.close(code=1008, reason=reason[:120])
-            return
-        address = websocket.client.host if websocket.client else "?"
-        if open_by_address.get(address, 0) >= settings.max_sessions:
-            await websocket.close(code=1013, reason="too many viewers from this address")
-            return
         offered = websocket.headers.get("sec-websocket-protocol", "")
         subprotocol = next(
             (p.strip() for p in offered.split(",") if p.strip().startswith("viser-v")), None
         )
+        if not known(lesson_id):
+            await _refuse(websocket, subprotocol, 1008, "no such lesson")
+            return
+        role, reason = admit(websocket)
+        if role is None:
+            await _refuse(websocket, subprotocol, 1008, reason)
+            return
+        address = websocket.client.host if websocket.client else "?"
+        if open_by_address.get(address, 0) >= settings.max_sessions:
+            await _refuse(websocket, subprotocol, 1013, "too many viewers from this address")
+            return
         open_by_address[address] = open_by_address.get(address, 0) + 1
         tab = secrets.token_urlsafe(12)
         switches: asyncio.Queue[str] = asyncio.Queue()
@@ -205,6 +205,14 @@ def make_relay_router(lab: Any, admit: Any, settings: RelaySettings | None = Non
                 open_by_address.pop(address, None)
 
     return router
+
+
+async def _refuse(websocket: WebSocket, subprotocol: str | None, code: int, reason: str) -> None:
+    """Refuse a viewer with a close code and a reason it can read. (Closing before the handshake
+    is answered makes it an HTTP 403 with no body: the reason would be lost.) Nothing is sent
+    before the close."""
+    await websocket.accept(subprotocol=subprotocol)
+    await websocket.close(code=code, reason=reason[:120])
 
 
 async def _pump(
@@ -246,7 +254,7 @@ async def _pump(
         upstream = await connect()
     except (OSError, ws_exc.WebSocketException, asyncio.TimeoutError):
         log.warning("relay: the viewer of %s did not answer", lesson_id)
-        await websocket.close(code=1011, reason="the lesson's viewer is not running")
+        await _refuse(websocket, subprotocol, 1011, "the lesson's viewer is not running")
         return
     await websocket.accept(subprotocol=subprotocol)
     bucket = _Bucket(settings.max_rate, settings.burst)
