@@ -26,7 +26,7 @@ A lesson is one module; the registry assembles its :class:`Lesson` from these at
   judging the student's own run (its parameters and what happened); :func:`yes` / :func:`not_yet`
   build the verdicts;
 * ``equation(state, params) -> str`` (optional): the lesson's key relation with the current
-  numbers put in (one or two lines of plain Markdown/Unicode), shown under the main plot;
+  numbers put in (one to four lines of plain Markdown/Unicode), shown above the main plot;
 * ``ACTIONS`` (one-click buttons; :meth:`Action.preset` for parameter presets) and ``TASKS``
   (long work, such as a reproduction, that the lab runs off the callback thread);
 * optional ``DT``, ``ORDER``, ``CAMERA``, ``MAIN_PLOT`` (the title of the chart that carries

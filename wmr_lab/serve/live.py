@@ -668,7 +668,7 @@ class Session:
 
 
 HEAVY_JOBS = 2  # downloads and reproductions running at once, lab-wide
-MAIN_PANEL_HEIGHT = 440  # px: the main plot's panel, above the controls
+MAIN_PANEL_HEIGHT = 390  # px: the main plot's panel when floating (docked, it is half the column)
 
 
 def _main_plot_panel(gui: Any, lesson: Lesson) -> Any:
@@ -686,11 +686,11 @@ def _main_plot_panel(gui: Any, lesson: Lesson) -> Any:
 
 
 def _add_equation(gui: Any, main_box: Any) -> Any:
-    """The markdown that shows the lesson's equation with live numbers (under the main plot)."""
+    """The markdown that shows the lesson's equation with live numbers (above the main plot)."""
     if main_box is None:
         return gui.add_markdown("", visible=False, order=-1.0)
-    with main_box:
-        return gui.add_markdown("", visible=False)
+    with main_box:  # above the plot: the panel is half the column, and the legend can scroll
+        return gui.add_markdown("", visible=False, order=-1.0)
 
 
 @functools.lru_cache(maxsize=256)
