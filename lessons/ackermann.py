@@ -273,7 +273,7 @@ def build(view: Any, p: Params) -> dict[str, Any]:
     h["trail"] = v.add_trail(sc, "/ackermann/trail")
     dot = {"width": 0, "points": {"show": True, "size": 11, "space": 0, "fill": f"rgb{v.ICR}"}}
     curves = (("cot φ_o − cot φ_i", v.SLIP), ("d / l", v.BODY), ("now", v.ICR, dot))
-    h["plot"] = view.add_plot(MAIN_PLOT, "φ (°)", curves, height=170)
+    h["plot"] = view.add_plot(MAIN_PLOT, "φ (°)", curves, height=170, y_range="data")
     h["plot_key"] = None
     return h
 

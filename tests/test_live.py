@@ -43,13 +43,14 @@ def test_chart_data_waits_for_a_slow_frame_and_the_last_value_arrives():
     assert len([1 for name, _ in gui.sent if name == "data"]) == 2 and not view.plots_waiting
 
 
-def test_a_chart_without_a_fixed_range_gets_one_from_its_finite_values():
-    """uPlot's auto range counts NaN (a marker series shown at one x only) as a value, and the
-    chart then draws nothing: Ackermann's main plot was empty. The y range is worked out from
-    the finite values instead, padded, and sent again only when the values leave it."""
+def test_a_chart_can_take_its_y_range_from_its_finite_values():
+    """uPlot's auto range with a NaN in a series (a marker shown at one x only) draws nothing:
+    Ackermann's main plot was empty. With ``y_range="data"`` the range is worked out from the
+    finite values, padded, and sent again only when the values leave it; other charts keep
+    uPlot's own auto range (a chart whose x grows needs it) or their fixed one."""
     gui = FakeGui()
     view = live.ViewContext(scene=None, gui=gui)
-    plot = view.add_plot("t", "φ (°)", [("cot", (1, 2, 3)), ("now", (4, 5, 6))])
+    plot = view.add_plot("t", "φ (°)", [("cot", (1, 2, 3)), ("now", (4, 5, 6))], y_range="data")
     gui.sent.clear()
     x = np.linspace(-40, 40, 9)
     marker = np.where(np.arange(9) == 6, 0.5, np.nan)
@@ -64,10 +65,11 @@ def test_a_chart_without_a_fixed_range_gets_one_from_its_finite_values():
     plot.data = (x, np.full(9, 0.667), np.full(9, np.nan))  # constant: a padded range round it
     lo, hi = [value for name, value in gui.sent if name == "scales"][-1]["y"]["range"]
     assert lo < 0.667 < hi and hi - lo > 0.05
-    fixed = view.add_plot("f", "t", [("y", (1, 2, 3))], y_range=(0.0, 1.0))
-    gui.sent.clear()
-    fixed.data = (x, marker)
-    assert [name for name, _ in gui.sent] == ["data"]  # a fixed range is left alone
+    for other in ((0.0, 1.0), None):  # a fixed range, and uPlot's own: left alone
+        chart = view.add_plot("f", "t", [("y", (1, 2, 3))], y_range=other)
+        gui.sent.clear()
+        chart.data = (x, marker)
+        assert [name for name, _ in gui.sent] == ["data"]
 
 
 class FakeTicks:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import Any, Literal, cast
 
 
 class Plot:
@@ -23,9 +23,8 @@ class Plot:
         self._handle = handle
         self._view = view
         self._pending: Any = None
-        # a chart without a fixed y range gets one worked out here from its finite values:
-        # uPlot's own auto range takes NaN (a series' gaps, a marker shown at one x only) as a
-        # number, and the chart then draws no curve and no y axis at all
+        # y_range="data": the y range is worked out here from the finite values (uPlot's own
+        # auto range with a NaN in a series draws no curve and no y axis at all)
         self._scales = scales
         self._y_range: tuple[float, float] | None = None
 
@@ -120,7 +119,7 @@ class ViewContext:
         *,
         y_label: str = "",
         height: int = 180,
-        y_range: tuple[float, float] | None = None,
+        y_range: tuple[float, float] | Literal["data"] | None = None,
         x_range: tuple[float, float] | None = None,
         **uplot: Any,
     ) -> Any:
@@ -128,7 +127,10 @@ class ViewContext:
 
         ``series`` entries are ``(label, (r, g, b))`` or ``(label, (r, g, b), options)`` where
         ``options`` are more uPlot series options (``fill``, ``points``, ``dash``, ``width``…);
-        further keywords (``bands``, ``legend``…) go to viser's ``add_uplot``.
+        further keywords (``bands``, ``legend``…) go to viser's ``add_uplot``. ``y_range``: fixed
+        ``(lo, hi)``, uPlot's own auto range (None), or ``"data"``: worked out here from the
+        finite values (for a chart with a NaN in a series, such as a marker shown at one x only:
+        uPlot's auto range then draws nothing at all).
         """
         import numpy as np
         import viser.uplot as up
@@ -141,7 +143,7 @@ class ViewContext:
         scales: dict[str, Any] = {"x": up.Scale(time=False, auto=x_range is None)}
         if x_range is not None:
             scales["x"] = up.Scale(time=False, auto=False, range=x_range)
-        if y_range is not None:
+        if isinstance(y_range, tuple):
             scales["y"] = up.Scale(auto=False, range=y_range)
         data = tuple(np.zeros(2) for _ in range(len(series) + 1))
         axes = (up.Axis(label=x_label), up.Axis(label=y_label))
@@ -160,6 +162,6 @@ class ViewContext:
             handle = self.gui.add_uplot(
                 data, tuple(ser), title=title, scales=scales, axes=axes, height=height, **uplot
             )
-        plot = Plot(handle, self, scales=dict(scales) if y_range is None else None)
+        plot = Plot(handle, self, scales=dict(scales) if y_range == "data" else None)
         self.plots.append(plot)
         return plot
