@@ -356,6 +356,19 @@ def _cookie(served: Served, path: str) -> str:
     return "; ".join(cookies)
 
 
+def _instructor_call(served: Served, method: str, path: str, body: bytes = b"") -> None:
+    """An API call on the lesson's class session with the network fixture's token."""
+    import urllib.request
+
+    req = urllib.request.Request(
+        f"http://127.0.0.1:{served.port}/api/lessons/{LESSON}/{path}?token=tok-door",
+        data=body,
+        method=method,
+        headers={"Content-Type": "application/json"},
+    )
+    urllib.request.urlopen(req, timeout=5).close()
+
+
 def test_network_viewers_need_the_class_link(network: Served) -> None:
     import urllib.error
     import urllib.request
@@ -467,22 +480,13 @@ def test_a_student_rejoining_never_pauses_the_class(network: Served) -> None:
     its own session; its *Rejoin the class* clears that page and moves the tab to the class
     server. The cleared page used to be drawn once more, and that failed draw paused the class
     run for everyone ("drawing failed ... on a removed LineSegmentsHandle")."""
-    import urllib.request
-
     from wmr_lab.tools.client import SyntheticClient, wait_until
 
-    base = f"http://127.0.0.1:{network.port}/api/lessons/{LESSON}"
     lab = network.lab
     run = lab.classroom[LESSON].run
 
     def call(method: str, path: str, body: bytes = b"") -> None:
-        req = urllib.request.Request(
-            f"{base}/{path}?token=tok-door",
-            data=body,
-            method=method,
-            headers={"Content-Type": "application/json"},
-        )
-        urllib.request.urlopen(req, timeout=5).close()
+        _instructor_call(network, method, path, body)
 
     call("PUT", "presenter", b'{"on": false}')
     student = _cookie(network, "/join/join-door")
@@ -519,24 +523,13 @@ def test_followers_share_one_broadcast_server_and_can_leave_and_rejoin(network: 
     """Presenter mode on: a student's tab is relayed to the lesson's class server (its scene is
     drawn once for every follower); *Explore on my own* moves the same browser websocket to a
     private session that continues from the class's state; *Rejoin the class* moves it back."""
-    import urllib.request
-
     from wmr_lab.tools.client import SyntheticClient, wait_until
 
-    base = f"http://127.0.0.1:{network.port}/api/lessons/{LESSON}"
-
     def presenter(on: bool) -> None:
-        req = urllib.request.Request(
-            f"{base}/presenter?token=tok-door",
-            data=b'{"on": true}' if on else b'{"on": false}',
-            method="PUT",
-            headers={"Content-Type": "application/json"},
-        )
-        urllib.request.urlopen(req, timeout=5).close()
+        _instructor_call(network, "PUT", "presenter", b'{"on": true}' if on else b'{"on": false}')
 
     presenter(True)
-    play = urllib.request.Request(f"{base}/play?token=tok-door", data=b"", method="POST")
-    urllib.request.urlopen(play, timeout=5).close()  # the class runs: its scene moves
+    _instructor_call(network, "POST", "play")  # the class runs: its scene moves
     student = _cookie(network, "/join/join-door")
     lab = network.lab
     follow = lab.class_servers[LESSON]

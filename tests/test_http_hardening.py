@@ -285,11 +285,7 @@ def test_api_reset_restores_1x_speed_like_the_viewer(client: TestClient) -> None
 def test_bodies_are_taken_as_written(client, method, path, body, says) -> None:
     """true is no number, NaN gets "finite" (not "less than or equal to 60"), 1e-400 is no
     switch, and a misspelt field is an error instead of a silent default."""
-    before = client.get("/api/lessons/icr/state").json()
+    before = _state(client)
     r = getattr(client, method)(path, content=body, headers={"Content-Type": "application/json"})
-    assert r.status_code == 422, r.text
-    assert says in r.text, r.text
-    after = client.get("/api/lessons/icr/state").json()
-    assert {k: after[k] for k in ("speed", "t", "presenter")} == {
-        k: before[k] for k in ("speed", "t", "presenter")
-    }
+    assert r.status_code == 422 and says in r.text, r.text
+    assert _state(client) == before
