@@ -9,7 +9,8 @@ The relay is the door, so it applies the HTTP side's rules to the opening handsh
 Sec-Fetch-Site, Host, and in network mode a class or instructor cookie), caps each message
 (``max_message``; viser's client sends small ones) and each connection's message rate
 (``max_rate`` per second over a burst of ``burst``; a connection that goes over is closed), and
-caps the connections from one client address (``max_sessions``). Each upstream connection
+caps the connections from one client address (``max_sessions``); it passes on only the
+messages a viewer's browser sends (:data:`VIEWER_MESSAGES`). Each upstream connection
 carries the role of its browser (``local``, ``student`` or ``instructor``), so the lab knows
 which tabs may present.
 """
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import msgspec
 from fastapi import APIRouter, Request, WebSocket
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from starlette.websockets import WebSocketDisconnect
@@ -112,8 +114,6 @@ def viewer_message_problem(data: bytes) -> tuple[str, bool]:
     """``("", True)`` for a message a viewer may send; otherwise why not, and whether it is
     only dropped (a known message the lab does not use) rather than ending the connection
     (bytes that are no viser message at all)."""
-    import msgspec
-
     try:
         message = msgspec.msgpack.decode(data)
     except (msgspec.DecodeError, ValueError):
