@@ -152,3 +152,31 @@ def test_a_follow_through_viser_moves_it_the_fast_way():
     assert f.sent == 29 and len(q.queued) == 2 * 29  # position and look-at, once a move
     assert np.allclose(cam.position - cam.look_at, (-4.0, -6.0, 6.0))
     assert np.allclose(cam.look_at, q.queued[-1].look_at)
+
+
+def test_a_narrow_canvas_backs_the_first_view_off_and_a_wide_one_brings_it_back():
+    """The lessons' cameras are framed for the 1280×800 canvas (aspect 1.1). The canvas beside
+    the panel at 800×700 is 412 × 700 px (aspect 0.59): there icr's arrows and C left the view.
+    The follow backs the camera off along its offset by FRAMED_ASPECT / aspect (at most
+    MAX_BACKOFF), also when the canvas narrows after the first frame (the panel docks then),
+    and comes back in when it widens again."""
+    from wmr_lab.serve import camera as cm
+
+    cam = Camera((-4.0, -6.0, 6.0), (0.0, 0.0, 0.0))
+    object.__setattr__(cam, "aspect", 800 / 700)  # the first frame: the whole window
+    f = FollowCamera(cam, hz=30.0)
+    base = float(np.linalg.norm(cam.position - cam.look_at))
+    f.jump((0.0, 0.0, 0.0))
+    assert np.isclose(np.linalg.norm(cam.position - cam.look_at), base)  # wide enough: as framed
+    object.__setattr__(cam, "aspect", 412 / 700)  # the panel docked
+    assert f.update((0.0, 0.0, 0.0), 1.0)  # nothing to glide to, but the view is re-framed
+    far = float(np.linalg.norm(cam.position - cam.look_at))
+    assert np.isclose(far / base, cm.FRAMED_ASPECT / (412 / 700))
+    assert np.allclose(cam.look_at, 0.0)  # the same point in view, from further back
+    object.__setattr__(cam, "aspect", 0.2)  # a sliver: capped
+    f.update((0.0, 0.0, 0.0), 2.0)
+    assert np.isclose(np.linalg.norm(cam.position - cam.look_at) / base, cm.MAX_BACKOFF)
+    object.__setattr__(cam, "aspect", 1.6)  # a wide window again: back to the lesson's framing
+    f.update((0.0, 0.0, 0.0), 3.0)
+    assert np.isclose(np.linalg.norm(cam.position - cam.look_at), base)
+    assert cm.backoff(None) == 1.0 and cm.backoff(float("nan")) == 1.0

@@ -25,6 +25,24 @@ HZ = 30.0  # camera messages per second at most, per tab
 STILL = 1e-3  # m: a target closer than this to the look-at point sends nothing
 
 Vec = tuple[float, float, float]
+FRAMED_ASPECT = 1.1  # width / height of the canvas the lessons' cameras are framed for (1280×800)
+MAX_BACKOFF = 2.0  # times the lesson's camera distance, at most (the robot stays large enough)
+
+
+def backoff(aspect: float | None) -> float:
+    """How much further back a first view goes on a canvas of this aspect: keeping the visible
+    width means a distance ∝ 1 / aspect (small angles), capped at MAX_BACKOFF; 1 for a canvas as
+    wide as FRAMED_ASPECT or wider, or an aspect the tab has not reported."""
+    if aspect is None or not math.isfinite(aspect) or aspect <= 0.0:
+        return 1.0
+    return min(max(FRAMED_ASPECT / aspect, 1.0), MAX_BACKOFF)
+
+
+def _aspect(camera: Any) -> float | None:
+    try:
+        return float(camera.aspect)
+    except (AssertionError, AttributeError, TypeError, ValueError, ZeroDivisionError):
+        return None
 
 
 def _vec(value: Any) -> Vec | None:
@@ -159,6 +177,7 @@ class FollowCamera:
         # report as the offset would drift the camera in (or out) over a long run
         self._look: Vec | None = None
         self._offset: Vec | None = None
+        self._backoff = 1.0  # the canvas-aspect back-off applied to the offset (see jump)
 
     def _read(self) -> tuple[Vec, Vec] | None:
         try:
@@ -243,9 +262,11 @@ class FollowCamera:
         goal = _vec(target)
         if goal is None:
             return None
+        before = self._backoff
+        self._fit_canvas()
         look = self._look
         gap = (goal[0] - look[0], goal[1] - look[1], goal[2] - look[2])
-        if _norm(*gap) < STILL:
+        if _norm(*gap) < STILL and self._backoff == before:
             return None
         k = 1.0 - math.exp(-dt / self.tau)
         new_look = (look[0] + gap[0] * k, look[1] + gap[1] * k, look[2] + gap[2] * k)
@@ -272,7 +293,10 @@ class FollowCamera:
         return True
 
     def jump(self, target: Sequence[float] | np.ndarray) -> None:
-        """Centre the view on ``target`` at once (the first frame of a tab)."""
+        """Centre the view on ``target`` at once (the first frame of a tab). A canvas narrower
+        than the lessons' framing was made for (:data:`FRAMED_ASPECT`) gets the camera backed
+        off along its offset, so the same width of the scene stays in view (at 800×700 the
+        canvas beside the panel is 412 × 700 px: close up, icr's arrows and C left it)."""
         seen = self._read()
         if seen is None:
             return
@@ -280,4 +304,17 @@ class FollowCamera:
         goal = _vec(target)
         if goal is None:
             return
+        self._fit_canvas()
         self._move(goal)
+
+    def _fit_canvas(self) -> None:
+        """Back the camera off (or in again) by :func:`backoff` of the canvas's present aspect,
+        relative to what was applied before: the canvas narrows once the panel docks beside
+        it, after the first frame, and again when the window is resized. A student's own zoom
+        is kept (it is in the offset; only the ratio is applied)."""
+        wanted = backoff(_aspect(self.camera))
+        if self._offset is None or abs(wanted / self._backoff - 1.0) < 0.05:
+            return
+        k = wanted / self._backoff
+        self._backoff = wanted
+        self._offset = (self._offset[0] * k, self._offset[1] * k, self._offset[2] * k)
