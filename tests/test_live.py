@@ -312,7 +312,11 @@ def test_followers_cameras_ride_in_the_broadcast_until_one_orbits():
         offset = np.subtract(*lesson.camera)
         for tab, (k, a, w) in zip(tabs, marks, strict=True):
             looks = [m for m in tab.messages[k:] if m["type"] == "SetCameraLookAtMessage"]
-            assert len(looks) >= 20  # the camera follows the moving robot
+            # the camera follows the moving robot: a move each frame (the server's count is
+            # checked below), of which viser may merge a few into one window on a busy machine
+            # (13 of 30 arrived in one CI run), and the tab ends where the class's camera is
+            assert len(looks) >= 8
+            assert np.allclose(looks[-1]["look_at"], view.camera.look, atol=1e-9)
             # every window carries the scene: the camera rides in the broadcast one
             assert len(tab.arrivals) - a == len(tab.scene_windows) - w > 0
         assert view.own_views == 0 and view.camera.camera.sent >= 20
