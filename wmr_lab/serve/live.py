@@ -37,6 +37,7 @@ from wmr_lab.lab.runner import LIVE_RECORD_DT, LessonRun
 from wmr_lab.physics.errors import LabError, ParamError, SimulationError
 from wmr_lab.serve import door
 from wmr_lab.serve.camera import BroadcastCamera, FollowCamera
+from wmr_lab.serve.lane import batched_wakes
 from wmr_lab.serve.text import caption_markdown, plain_text
 from wmr_lab.view.context import ViewContext
 
@@ -97,8 +98,11 @@ class Session:
 
     alive: weakref.WeakSet[Session] = weakref.WeakSet()  # every Session not yet freed (leak checks)
 
-    def __init__(self, lab: Lab, lesson: Lesson, client: Any, role: str = "local") -> None:
+    def __init__(
+        self, lab: Lab, lesson: Lesson, client: Any, role: str = "local", direct: bool = False
+    ) -> None:
         self.lab = lab
+        self.direct = direct  # its messages go down the relay's direct lane (serve/lane.py)
         self.lesson = lesson
         self.client = client
         self.role = role  # "local" (loopback), "student" or "instructor" (network mode)
@@ -655,7 +659,8 @@ class Session:
                     show_equation(self.lesson, self.equation_md, state, params)
                     self._update_status()
                 self._follow(now)
-            self.client.flush()
+            if not self.direct:  # (the lane sends as the atomic block ends)
+                self.client.flush()
             self._drawn_version = version
             self.frames += 1
         return show
@@ -1119,8 +1124,11 @@ class Lab:
         if role is None:  # cannot happen behind the door; refuse to build anything for it
             log.warning("client %s of %s came without the relay's key", client.client_id, lesson.id)
             return
+        link = self.tabs.get(door.header_of(server, client.client_id, door.TAB_HEADER) or "")
+        lane = getattr(link, "lane", None)
+        direct = lane is not None and lane.attach(client._websock_connection)
         try:
-            session = Session(self, lesson, client, role=role)
+            session = Session(self, lesson, client, role=role, direct=direct)
             if door.header_of(server, client.client_id, door.FROM_HEADER) == "class":
                 session.own_run.adopt(session.cs.run)  # continue from where the class is
                 session.broke_away = True
@@ -1165,23 +1173,24 @@ class Lab:
                 sessions = list(self.sessions.values())
             cost.tabs = len(sessions)
             stride = self.stride
-            for i, s in enumerate(sessions):
-                if (tick + i) % stride:
-                    continue  # this tab's turn is on another tick (the lab is busy)
-                t0 = time.perf_counter()
-                try:
-                    s.frame(min(now - s.last_frame, 0.1) if s.last_frame else wall_dt, now)
-                except Exception:  # a disconnected client or a broken lesson: skip it
-                    log.debug("frame failed", exc_info=True)
-                s.last_frame = now
-                turn = time.perf_counter() - t0
-                cost.physics_s += s.step_s
-                if s.turn_slow:
-                    cost.slow_turns += 1
-                    cost.slow_s += turn - s.step_s
-                else:
-                    cost.fast_turns += 1
-                    cost.fast_s += turn - s.step_s
+            with batched_wakes():  # the relay's loop is woken once for all the tick's frames
+                for i, s in enumerate(sessions):
+                    if (tick + i) % stride:
+                        continue  # this tab's turn is on another tick (the lab is busy)
+                    t0 = time.perf_counter()
+                    try:
+                        s.frame(min(now - s.last_frame, 0.1) if s.last_frame else wall_dt, now)
+                    except Exception:  # a disconnected client or a broken lesson: skip it
+                        log.debug("frame failed", exc_info=True)
+                    s.last_frame = now
+                    turn = time.perf_counter() - t0
+                    cost.physics_s += s.step_s
+                    if s.turn_slow:
+                        cost.slow_turns += 1
+                        cost.slow_s += turn - s.step_s
+                    else:
+                        cost.fast_turns += 1
+                        cost.fast_s += turn - s.step_s
             work = time.perf_counter() - now
             self.frame_times.append(work)
             cost.other_s = max(work - cost.physics_s - cost.fast_s - cost.slow_s, 0.0)

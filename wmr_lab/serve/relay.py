@@ -33,6 +33,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from wmr_lab.serve import door
 from wmr_lab.serve.guard import ROLE_SCOPE_KEY, carries_token
+from wmr_lab.serve.lane import DirectLane
 
 log = logging.getLogger("wmr_lab.relay")
 
@@ -191,13 +192,13 @@ def make_relay_router(lab: Any, admit: Any, settings: RelaySettings | None = Non
             return
         open_by_address[address] = open_by_address.get(address, 0) + 1
         tab = secrets.token_urlsafe(12)
-        switches: asyncio.Queue[str] = asyncio.Queue()
-        loop = asyncio.get_running_loop()
-        lab.tabs[tab] = lambda route: loop.call_soon_threadsafe(switches.put_nowait, route)
+        link = TabLink(asyncio.get_running_loop(), websocket)
+        lab.tabs[tab] = link
         try:
-            await _pump(websocket, lab, lesson_id, role, subprotocol, settings, tab, switches)
+            await _pump(websocket, lab, lesson_id, role, subprotocol, settings, tab, link)
         finally:
             lab.tabs.pop(tab, None)
+            link.lane.close()
             left = open_by_address.get(address, 1) - 1
             if left:
                 open_by_address[address] = left
@@ -205,6 +206,20 @@ def make_relay_router(lab: Any, admit: Any, settings: RelaySettings | None = Non
                 open_by_address.pop(address, None)
 
     return router
+
+
+class TabLink:
+    """What the lab holds of one relayed browser tab (``lab.tabs[tab]``): ``link(route)``
+    switches the tab's upstream (thread-safe); ``link.lane`` sends a private session's own
+    messages straight to the browser (:mod:`wmr_lab.serve.lane`)."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop, websocket: WebSocket) -> None:
+        self._loop = loop
+        self.switches: asyncio.Queue[str] = asyncio.Queue()
+        self.lane = DirectLane(loop, websocket.send_bytes)
+
+    def __call__(self, route: str) -> None:
+        self._loop.call_soon_threadsafe(self.switches.put_nowait, route)
 
 
 async def _refuse(websocket: WebSocket, subprotocol: str | None, code: int, reason: str) -> None:
@@ -223,11 +238,13 @@ async def _pump(
     subprotocol: str | None,
     settings: RelaySettings,
     tab: str,
-    switches: asyncio.Queue[str],
+    link: TabLink,
 ) -> None:
     """Relay one browser tab. Its upstream is the lesson's private viser server, or its class
     server (``lab.route``); a switch (``lab.tabs[tab](route)``) moves the tab to the other
-    upstream on the same browser websocket, replaying the tab's first message (its camera)."""
+    upstream on the same browser websocket, replaying the tab's first message (its camera).
+    A private session's own messages come down the tab's direct lane instead (``link.lane``,
+    attached by the lab), sent by a task of this tab."""
     import websockets.asyncio.client as ws_client
     import websockets.exceptions as ws_exc
     from websockets.typing import Subprotocol
@@ -300,11 +317,12 @@ async def _pump(
             return
 
     down = asyncio.create_task(down_to_up())
+    lane = asyncio.create_task(_lane_task(link.lane))
     up: asyncio.Task[None] | None = None
     try:
         while True:
             up = asyncio.create_task(up_to_down())
-            switch = asyncio.create_task(switches.get())
+            switch = asyncio.create_task(link.switches.get())
             done, _ = await asyncio.wait({down, up, switch}, return_when=asyncio.FIRST_COMPLETED)
             if switch not in done:
                 switch.cancel()
@@ -312,6 +330,7 @@ async def _pump(
             up.cancel()
             with contextlib.suppress(BaseException):
                 await up
+            link.lane.detach()  # the old session's messages stop here
             with contextlib.suppress(Exception):
                 await upstream.close()
             came_from, route = route, switch.result()
@@ -321,7 +340,8 @@ async def _pump(
     except (WebSocketDisconnect, ws_exc.ConnectionClosed, OSError):
         pass
     finally:
-        for task in (down, up):  # both directions end with the tab (and their errors with them)
+        link.lane.close()
+        for task in (down, up, lane):  # every direction ends with the tab (and its errors)
             if task is not None:
                 task.cancel()
                 with contextlib.suppress(BaseException):
@@ -330,6 +350,13 @@ async def _pump(
             await upstream.close()
         with contextlib.suppress(Exception):
             await websocket.close()
+
+
+async def _lane_task(lane: DirectLane) -> None:
+    try:
+        await lane.run()
+    except (WebSocketDisconnect, RuntimeError, OSError):  # the browser left mid-send
+        lane.close()
 
 
 def same_origin_problem(headers: list[tuple[bytes, bytes]], allowed_hosts: set[str] | None) -> str:
