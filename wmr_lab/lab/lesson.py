@@ -232,12 +232,19 @@ class Params(Mapping[str, ParamValue]):
     ``p.model`` is the lesson's prepared model for these values (see :class:`ModelCache`).
     """
 
-    __slots__ = ("_values", "_cache", "_model")
+    __slots__ = ("_values", "_cache", "_model", "__dict__")
 
     def __init__(self, values: Mapping[str, ParamValue], cache: ModelCache | None = None) -> None:
-        object.__setattr__(self, "_values", dict(values))
+        values = dict(values)
+        object.__setattr__(self, "_values", values)
         object.__setattr__(self, "_cache", cache)
         object.__setattr__(self, "_model", _UNSET)
+        # the values as plain instance attributes too: ``p.speed`` is read a few times in every
+        # physics step, and ``__getattr__`` (called only after a failed lookup) costs ~10x more
+        names = self.__dict__
+        for key, value in values.items():
+            if not hasattr(Params, key):  # a Mapping method keeps its name (p["keys"] still works)
+                names[key] = value
 
     @property
     def model(self) -> Any:
@@ -390,26 +397,26 @@ class StateLayout:
 class _StateView:
     """``layout.view(state)``: entries by name as floats, groups as read-only array views.
 
-    The floats come from one ``tolist()`` of the state, made at the first scalar read: a lesson's
-    step reads a handful of entries, and a numpy item read costs several times a list's."""
+    The floats are set as plain attributes from one ``tolist()`` of the state: a lesson's step
+    reads a handful of entries, and a numpy item read (or a ``__getattr__`` call, which Python
+    makes only after a failed lookup) costs several times a plain attribute's."""
 
-    __slots__ = ("_layout", "_state", "_values")
+    __slots__ = ("_layout", "_state", "__dict__")
 
     def __init__(self, layout: StateLayout, state: np.ndarray) -> None:
-        self._layout = layout
-        self._state = state
-        self._values: list[float] | None = None
+        object.__setattr__(self, "_layout", layout)
+        object.__setattr__(self, "_state", state)
+        values = np.asarray(state).tolist()
+        if len(values) == len(layout.names):
+            self.__dict__.update(zip(layout.names, map(float, values), strict=True))
 
-    def __getattr__(self, name: str) -> Any:
+    def __getattr__(self, name: str) -> Any:  # groups (and a state of the wrong length)
         at = self._layout[name]
         if isinstance(at, slice):
             v = self._state[at].view()
             v.flags.writeable = False
             return v
-        values = self._values
-        if values is None:
-            values = self._values = [float(x) for x in np.asarray(self._state).tolist()]
-        return values[at]
+        return float(np.asarray(self._state).tolist()[at])
 
 
 @dataclass(frozen=True)

@@ -238,7 +238,11 @@ class DirectLane:
                 self._pending.clear()
             if not batch:
                 continue
-            data = encode_window(batch, self._compressor)
+            try:
+                data = encode_window(batch, self._compressor)
+            except Exception as exc:  # a message viser cannot encode: this window only
+                log.error("the direct lane dropped a window it could not encode: %r", exc)
+                continue
             await self._send(data)  # waits while the browser's socket is full: messages merge
             self.windows += 1
             self.messages += len(batch)
