@@ -383,3 +383,54 @@ def test_trail_greying_goes_through_real_viser_handles():
         assert any(tuple(c.colors) == v.OLD_TRAIL for c in trail.chunks)
     finally:
         server.stop()
+
+
+def test_the_wheel_quaternion_is_the_product_it_replaces():
+    rng = np.random.default_rng(3)
+    for steer, roll in rng.uniform(-7.0, 7.0, size=(50, 2)):
+        want = v.quat_mul(v.quat_yaw(steer), v.quat_axis("y", roll))
+        assert v.steer_roll_quat(steer, roll) == pytest.approx(want, abs=1e-15)
+
+
+def test_the_fast_prop_cast_decides_as_vipers_own():
+    """The cast installed for viser 1.1 gives what viser's own ``_cast_value_recursive`` gives
+    (value and dtype) for the hints its props use, and falls back to it for tuples."""
+    from typing import Literal, Optional
+
+    import numpy.typing as npt
+    from viser import _assignable_props_api as props_api
+
+    v._pose_messages()  # installs it
+    cast = props_api.AssignablePropsBase.__dict__["_cast_value_recursive"]
+    assert getattr(cast, "fast", False)
+    original = cast.original
+    pts = np.arange(12.0).reshape(2, 2, 3)
+    cases = [
+        (npt.NDArray[np.float32], pts, "points"),
+        (npt.NDArray[np.float32], pts.tolist(), "points"),
+        (npt.NDArray[np.float16], pts, "points"),
+        (npt.NDArray[np.float64], pts.astype(np.float32), "points"),
+        (npt.NDArray[np.uint8], np.array([255, 10, 0]), "colors"),
+        (npt.NDArray[np.uint8], np.array([[0.5, 0.2, 1.0]]), "colors"),
+        (npt.NDArray[np.uint8], np.array([1, 2, 3], dtype=np.uint8), "indices"),
+        (tuple[float, ...], (1, 2.5), "position"),
+        (tuple[npt.NDArray[np.float32], ...], (pts, pts), "frames"),
+        (Optional[float], 0.25, "thickness"),  # noqa: UP045 (viser's hints are typing.Optional)
+        (Literal["screen", "world"], "screen", "thickness_units"),
+        (bool, True, "visible"),
+        (float, np.float64(3.0), "radius"),
+    ]
+    fast_handle = type("Fast", (), {"_cast_value_recursive": cast})()
+    viser_handle = type("Viser", (), {"_cast_value_recursive": original})()
+    for hint, value, name in cases:
+        got = fast_handle._cast_value_recursive(hint, value, name)
+        want = viser_handle._cast_value_recursive(hint, value, name)
+        if isinstance(want, tuple):
+            assert type(got) is tuple and len(got) == len(want)
+            for g, w in zip(got, want, strict=True):
+                assert np.array_equal(g, w) and np.asarray(g).dtype == np.asarray(w).dtype
+        elif isinstance(want, np.ndarray):
+            assert isinstance(got, np.ndarray) and got.dtype == want.dtype, (hint, name)
+            assert np.array_equal(got, want)
+        else:
+            assert got == want and type(got) is type(want), (hint, name)

@@ -610,6 +610,7 @@ async def _interaction_case(
         await asyncio.sleep(0.05)
     await _wait_gui(clients, slider_label, "clients did not receive their GUI within 60 s")
     await asyncio.sleep(1.0)  # settle: GUI building done
+    settled = await _settle(clients)
     # streaming window: every client playing
     counts0 = [len(c.scene_windows) for c in clients]
     cpu0, w0 = _proc_cpu_s(server_pid), time.perf_counter()
@@ -633,7 +634,34 @@ async def _interaction_case(
         "change_to_scene_received_ms": stats([1e3 * (r - t_send) for t_send, _, r in rows]),
         "changes_answered": len(lat_server),
         "changes_sent": changes,
+        "settled_after_s": settled,
+        "window_s": w1 - w0,
     }
+
+
+SETTLE_TOLERANCE = 0.05  # two 1-s windows whose median frame rates differ by less than this
+SETTLE_MAX_S = 15.0
+
+
+async def _settle(clients: list[SyntheticClient]) -> float:
+    """Wait for the steady state: after many tabs open at once the lab draws each tab less
+    often while their sessions are built, and steps back up over a few seconds (its stride
+    control). Returns the seconds waited until two successive 1-s windows gave the same
+    median frame rate (within SETTLE_TOLERANCE), or SETTLE_MAX_S."""
+    t0 = time.perf_counter()
+    previous: float | None = None
+    while time.perf_counter() - t0 < SETTLE_MAX_S:
+        n0, w0 = [len(c.scene_windows) for c in clients], time.perf_counter()
+        await asyncio.sleep(1.0)
+        w1 = time.perf_counter()
+        fps = sorted(
+            (len(c.scene_windows) - k) / (w1 - w0) for c, k in zip(clients, n0, strict=True)
+        )
+        median = fps[len(fps) // 2]
+        if previous is not None and abs(median - previous) <= SETTLE_TOLERANCE * max(median, 1):
+            break
+        previous = median
+    return time.perf_counter() - t0
 
 
 async def _probe(url: str, label: str, changes: int) -> list[tuple[float, float, float]]:
@@ -887,11 +915,13 @@ def targets(res: dict) -> list[dict]:
     if isinstance(c30, dict) and "fps_per_client" in c30:
         fps = c30["fps_per_client"]["median"]
         cpu = c30["server_cpu_cores"]
+        # a tab drawn at exactly 30 Hz counts 30 * window +- 1 frames in the window
+        resolution = 1.0 / c30.get("window_s", 5.0)
         add(
             "30 clients",
-            f"{fps:.0f} fps/client, {cpu:.2f} cores",
-            ">= 30 fps, < 1 core",
-            fps >= 30 and cpu < 1,
+            f"{fps:.1f} fps/client, {cpu:.2f} cores",
+            f">= 30 fps (+-{resolution:.1f}), < 1 core",
+            fps >= 30 - resolution and cpu < 1,
         )
     fo = it.get("followers")
     if isinstance(fo, dict) and "fps_per_client" in fo:
@@ -983,7 +1013,8 @@ def format_report(res: dict) -> str:
             continue
         lines.append(
             f"  {n:>2} clients: {_fmt(c['fps_per_client'], 1, ' fps')} per client; server "
-            f"{c['server_cpu_cores']:.2f} cores ({c['server_cpu_per_client']:.3f}/client)"
+            f"{c['server_cpu_cores']:.2f} cores ({c['server_cpu_per_client']:.3f}/client), "
+            f"steady after {c.get('settled_after_s', math.nan):.0f} s"
         )
         lines.append(
             f"      change -> scene sent ms: p50 {c['change_to_scene_sent_ms'].get('median', math.nan):.2f}"

@@ -56,6 +56,7 @@ def _pose_messages() -> dict[str, Any]:
         return {}
     if not viser.__version__.startswith("1.1."):
         return {}
+    _install_fast_cast()
     for cls, attr in (
         (_messages.SetPositionMessage, "position"),
         (_messages.SetOrientationMessage, "wxyz"),
@@ -90,6 +91,46 @@ def _pose_wire_dict(cls: Any, attr: str) -> Callable[..., dict[str, Any]]:
 
     as_serializable_dict.generic = generic  # type: ignore[attr-defined]
     return as_serializable_dict
+
+
+def _install_fast_cast() -> None:
+    """viser 1.1's ``AssignablePropsBase._cast_value_recursive`` with its array hints built once.
+
+    viser casts every assigned prop (a trail's points, a flag) by comparing the prop's hint with
+    ``npt.NDArray[np.float16]``, ``[np.float32]``, ... each built anew by subscripting on every
+    call: several µs per assignment, a few thousand assignments a second in a busy class. The
+    replacement below makes the same decisions against hints built once; ``tests/test_view.py``
+    runs both on the same hints and values."""
+    import numpy.typing as npt
+    from viser import _assignable_props_api as props_api
+
+    cls = props_api.AssignablePropsBase
+    original = cls.__dict__["_cast_value_recursive"]
+    if getattr(original, "fast", False):
+        return
+    colors_to_uint8 = props_api.colors_to_uint8
+    f16, f32, f64 = npt.NDArray[np.float16], npt.NDArray[np.float32], npt.NDArray[np.float64]
+    u8 = npt.NDArray[np.uint8]
+    casts = {f16: np.float16, f32: np.float32, f64: np.float64}
+
+    def cast(self: Any, hint: Any, value: Any, prop_name: str) -> Any:
+        try:
+            dtype = casts.get(hint)
+        except TypeError:  # an unhashable hint: viser's own code decides
+            return original(self, hint, value, prop_name)
+        if dtype is not None:
+            return np.asarray(value).astype(dtype)
+        if hint == u8 and "color" in prop_name:
+            return colors_to_uint8(value)
+        if isinstance(value, np.ndarray):
+            return value
+        if isinstance(value, tuple):  # tuple[T, ...] and the rest: viser's own code
+            return original(self, hint, value, prop_name)
+        return value
+
+    cast.fast = True  # type: ignore[attr-defined]
+    cast.original = original  # type: ignore[attr-defined]
+    cls._cast_value_recursive = cast  # type: ignore[method-assign]
 
 
 _POSE_MESSAGES = {"position": 3, "wxyz": 4}  # prop -> length
@@ -273,7 +314,15 @@ class Wheel:
 
     def set(self, x: float, y: float, steer: float, roll: float) -> None:
         self.frame.position = (x, y, self.radius)
-        self.frame.wxyz = quat_mul(quat_yaw(steer), quat_axis("y", roll))
+        self.frame.wxyz = steer_roll_quat(steer, roll)
+
+
+def steer_roll_quat(steer: float, roll: float) -> tuple[float, float, float, float]:
+    """``quat_mul(quat_yaw(steer), quat_axis("y", roll))`` in closed form (every wheel, every
+    frame): (c₁c₂, −s₁s₂, c₁s₂, s₁c₂) with c₁, s₁ of steer/2 and c₂, s₂ of roll/2."""
+    c1, s1 = math.cos(0.5 * steer), math.sin(0.5 * steer)
+    c2, s2 = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    return (c1 * c2, -s1 * s2, c1 * s2, s1 * c2)
 
 
 GROUND_SECTION = 5.0  # m: the ground's darker lines; it is re-centred in steps of this
