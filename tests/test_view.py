@@ -434,3 +434,25 @@ def test_the_fast_prop_cast_decides_as_vipers_own():
             assert np.array_equal(got, want)
         else:
             assert got == want and type(got) is type(want), (hint, name)
+
+
+def test_a_messages_wire_dict_is_kept_only_without_arrays():
+    """The kept wire dict (see scene._install_wire_memo) is what a fresh walk gives; a message
+    carrying an array is walked again each time, its placeholder indexing the window's own
+    buffer list."""
+    from viser import _messages as vm
+    from viser.infra import _messages as infra_messages
+
+    v._pose_messages()  # installs it
+    walk = infra_messages.Message.__dict__["as_serializable_dict"].original
+    plain = vm.SceneNodeUpdateMessage(name="/a", updates={"visible": True, "thickness": 2.5})
+    first, again = plain.as_serializable_dict([]), plain.as_serializable_dict([])
+    assert first is again and first == walk(plain, [])
+    pts = np.ones((1, 2, 3), dtype=np.float32)
+    arr = vm.SceneNodeUpdateMessage(name="/b", updates={"points": pts})
+    buffers: list = [memoryview(b"x")]  # a window where another message put a buffer first
+    out = arr.as_serializable_dict(buffers)
+    assert out["updates"]["points"]["__binary_index"] == 1 and len(buffers) == 2
+    out2 = arr.as_serializable_dict([])
+    assert out2["updates"]["points"]["__binary_index"] == 0
+    assert arr.as_serializable_dict() == walk(arr)  # the inline form is never kept

@@ -57,6 +57,7 @@ def _pose_messages() -> dict[str, Any]:
     if not viser.__version__.startswith("1.1."):
         return {}
     _install_fast_cast()
+    _install_wire_memo()
     for cls, attr in (
         (_messages.SetPositionMessage, "position"),
         (_messages.SetOrientationMessage, "wxyz"),
@@ -131,6 +132,37 @@ def _install_fast_cast() -> None:
     cast.fast = True  # type: ignore[attr-defined]
     cast.original = original  # type: ignore[attr-defined]
     cls._cast_value_recursive = cast  # type: ignore[method-assign]
+
+
+def _install_wire_memo() -> None:
+    """viser 1.1 serialises a message once per window it rides in: for the class's broadcast
+    scene that is once per follower (60 followers: 60 walks of the same dataclass against its
+    type hints per message). A message is not changed once queued, so its wire dict is kept on
+    it after the first walk and handed out again; only for messages that carried no numpy array
+    (an array becomes a placeholder whose index depends on the window it rides in).
+    ``tests/test_view.py`` checks both kinds against fresh walks."""
+    from viser.infra import _messages as infra_messages
+
+    cls = infra_messages.Message
+    original = cls.__dict__["as_serializable_dict"]
+    if getattr(original, "memo", False):
+        return
+
+    def as_serializable_dict(self: Any, binary_buffers: Any = None) -> dict[str, Any]:
+        if binary_buffers is None:  # arrays inlined: another wire form, not kept
+            return original(self, binary_buffers)
+        kept = self.__dict__.get("_wmr_wire")
+        if kept is not None:
+            return kept
+        n = len(binary_buffers)
+        out = original(self, binary_buffers)
+        if len(binary_buffers) == n:
+            self.__dict__["_wmr_wire"] = out
+        return out
+
+    as_serializable_dict.memo = True  # type: ignore[attr-defined]
+    as_serializable_dict.original = original  # type: ignore[attr-defined]
+    cls.as_serializable_dict = as_serializable_dict  # type: ignore[method-assign]
 
 
 _POSE_MESSAGES = {"position": 3, "wxyz": 4}  # prop -> length
