@@ -25,7 +25,7 @@ from viser.infra import _async_message_buffer, _infra
 
 from wmr_lab.serve import lane as lane_mod
 from wmr_lab.serve.lane import DirectLane, batched_wakes, encode_window
-from wmr_lab.tools.client import decode_window
+from wmr_lab.tools.client import decode_window, run_coroutine
 
 
 def _messages() -> list[Any]:
@@ -55,7 +55,7 @@ def _viser_window(messages: list[Any]) -> bytes:
 
         await asyncio.wait_for(_infra._message_producer(Socket(), buffer, 0), 10)  # type: ignore[arg-type]
 
-    asyncio.run(go())
+    run_coroutine(go())  # in a thread of its own: the suite may hold a running loop
     assert len(sent) == 1
     return sent[0]
 
@@ -224,7 +224,7 @@ def test_a_tab_through_the_relay_gets_its_frames_down_the_lane() -> None:
     """A real lab: a private tab's GUI and frames come down the lane (viser's own buffer for
     it is never used), the tab plays, and a slider change still reaches the scene."""
     from wmr_lab.lab import registry
-    from wmr_lab.tools.client import SyntheticClient, run_coroutine, wait_until
+    from wmr_lab.tools.client import SyntheticClient, wait_until
     from wmr_lab.tools.served import serve_lab
 
     served = serve_lab([registry.get("icr")])
