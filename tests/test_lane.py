@@ -160,7 +160,7 @@ def test_an_attached_connection_sends_down_the_lane_and_merges_as_viser_does(har
 def test_a_connection_the_tab_left_sends_nothing(harness) -> None:
     old, new = Connection(1), Connection(2)
     assert harness.lane.attach(old)
-    harness.lane.detach()  # the relay switched the tab's upstream
+    asyncio.run_coroutine_threadsafe(harness.lane.finish(), harness.loop).result(5)  # switched
     old.queue_message(vm.SetPositionMessage(name="/old", position=(0.0, 0.0, 0.0)))
     harness.settle()
     assert harness.windows == []
@@ -262,3 +262,19 @@ def test_a_tab_through_the_relay_gets_its_frames_down_the_lane() -> None:
         assert any(m.get("type") == "SetOrientationMessage" for m in later)  # it kept driving
     finally:
         served.stop()
+
+
+def test_a_switch_sends_what_the_old_connection_queued_first(harness) -> None:
+    """Rejoin resets the tab's page, then the relay switches its upstream: the resets still
+    pending then go out before finish() returns (ahead of the new upstream's backlog), and the
+    old connection's later messages are dropped."""
+    conn = Connection()
+    assert harness.lane.attach(conn)
+    with conn.atomic():  # held open: nothing has been sent yet when the switch comes
+        conn.queue_message(vm.ResetGuiMessage())
+        conn.queue_message(vm.SetPositionMessage(name="/a", position=(1.0, 0.0, 0.0)))
+        asyncio.run_coroutine_threadsafe(harness.lane.finish(), harness.loop).result(5)
+        assert harness.names() == [[("ResetGuiMessage", ""), ("SetPositionMessage", "/a")]]
+        conn.queue_message(vm.SetPositionMessage(name="/late", position=(0.0, 0.0, 0.0)))
+    harness.settle()
+    assert len(harness.windows) == 1

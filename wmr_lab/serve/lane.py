@@ -127,7 +127,8 @@ class DirectLane:
         self._atomic = 0  # open atomic() blocks of the attached connection
         self._client_id: Any = None  # that connection's viser client id
         self._wake = asyncio.Event()
-        self._kicked = False
+        self._inflight = False  # a window is encoded or on its way: new messages wait and merge
+        self._ready: list[tuple[Any, Any]] = []  # for the sender, in order (see run)
         self.closed = False
         self.windows = 0  # windows sent (the tests read it)
         self.messages = 0
@@ -152,15 +153,21 @@ class DirectLane:
         @contextlib.contextmanager
         def atomic() -> Iterator[None]:
             # the lane's own counter: viser's (atomic_end) would wake viser's loop for nothing,
-            # and a wake from another thread costs the caller a GIL hand-over
+            # and a wake from another thread costs the caller a GIL hand-over. Only the attached
+            # connection counts: a block of a connection the tab has left changes nothing.
             with self._lock:
-                self._atomic += 1
+                mine = token is self._owner
+                if mine:
+                    self._atomic += 1
             try:
                 yield
             finally:
-                with self._lock:
-                    self._atomic -= 1
-                    done = self._atomic == 0
+                done = False
+                if mine:
+                    with self._lock:
+                        if token is self._owner:
+                            self._atomic = max(self._atomic - 1, 0)
+                            done = self._atomic == 0
                 if done:
                     self.kick()
 
@@ -196,53 +203,98 @@ class DirectLane:
             self.kick()
 
     def kick(self) -> None:
-        """Have the sender look at the pending messages (once per wake, however many kicks).
-        Inside :func:`batched_wakes` the wake waits for the end of the batch."""
-        with self._lock:
-            if self._kicked or self.closed:
-                return
-            self._kicked = True
-        batch = getattr(_batch, "lanes", None)
-        if batch is not None:
-            batch.append(self)
+        """Send what is pending, if the lane is idle. Outside :func:`batched_wakes` (a control's
+        callback, a session being built: a panel is hundreds of messages) the window is encoded
+        here, on the caller's thread, so the relay's loop, which serves every tab, only writes
+        bytes. Inside it (the sim loop's frames) the relay's loop encodes, after one wake at the
+        end of the batch. While a window is on its way, messages wait and merge; the relay's
+        loop sends them after it."""
+        lanes = getattr(_batch, "lanes", None)
+        if lanes is not None:  # the sim loop's frames: encoded on the relay's loop (the sim
+            with self._lock:  # thread's time is the budget of every tab's frame rate)
+                if self._inflight or self._atomic or self.closed or not self._pending:
+                    return
+                self._inflight = True
+            lanes.append(self)
             return
+        while True:
+            with self._lock:
+                if self._inflight or self._atomic or self.closed or not self._pending:
+                    return
+                self._inflight = True
+                batch = self._take_locked()
+            data = self._encode(batch)
+            if data is not None:
+                break
+            with self._lock:  # nothing to send after all; look again (more may have come)
+                self._inflight = False
+        with self._lock:
+            self._ready.append((data, len(batch)))
         try:
             self._loop.call_soon_threadsafe(self._wake.set)
         except RuntimeError:  # the relay's loop has closed
             self.closed = True
 
+    def _take_locked(self) -> list[Any]:
+        me = self._client_id
+        batch = [m for m in self._pending.values() if m.excluded_self_client != me]
+        self._pending.clear()
+        return batch
+
+    def _encode(self, batch: list[Any]) -> bytes | None:
+        if not batch:
+            return None
+        try:
+            return encode_window(batch, self._compressor)
+        except Exception as exc:  # a message viser cannot encode: this window only
+            log.error("the direct lane dropped a window it could not encode: %r", exc)
+            return None
+
     # --- the relay's side (its event loop) ------------------------------------------------
-    def detach(self) -> None:
-        """The tab's upstream is switched: what the old connection still queues is dropped."""
+    async def finish(self) -> None:
+        """The tab's upstream is about to be switched: what the old connection queued (its
+        page's reset) goes out now, ahead of the new upstream's first window; after that the old
+        connection's messages are dropped. Returns once the sender has sent it."""
+        done = asyncio.get_running_loop().create_future()
         with self._lock:
+            batch = self._take_locked()
             self._owner, self._atomic = None, 0
-            self._pending.clear()
+            if batch:
+                self._ready.append((None, batch))  # encoded by the sender, in turn
+            self._ready.append((done, 0))
+        self._wake.set()
+        with contextlib.suppress(asyncio.TimeoutError):
+            await asyncio.wait_for(asyncio.shield(done), 2.0)
 
     def close(self) -> None:
         with self._lock:
             self.closed = True
             self._owner, self._atomic = None, 0
             self._pending.clear()
+            self._ready.clear()
 
     async def run(self) -> None:
         """Send windows until the tab closes (a task of the relay, one per tab)."""
         while not self.closed:
             await self._wake.wait()
             self._wake.clear()
-            with self._lock:
-                self._kicked = False
-                if self._atomic:
-                    continue  # a frame is being drawn: its atomic block's end kicks again
-                me = self._client_id
-                batch = [m for m in self._pending.values() if m.excluded_self_client != me]
-                self._pending.clear()
-            if not batch:
-                continue
-            try:
-                data = encode_window(batch, self._compressor)
-            except Exception as exc:  # a message viser cannot encode: this window only
-                log.error("the direct lane dropped a window it could not encode: %r", exc)
-                continue
-            await self._send(data)  # waits while the browser's socket is full: messages merge
-            self.windows += 1
-            self.messages += len(batch)
+            while not self.closed:
+                with self._lock:
+                    if self._ready:
+                        data, n = self._ready.pop(0)
+                    elif self._pending and not self._atomic:  # merged while a window was sent
+                        data, n = None, self._take_locked()
+                    else:
+                        self._inflight = False  # the next kick encodes and sends at once
+                        break
+                if isinstance(data, asyncio.Future):  # finish() waits for what came before
+                    if not data.done():
+                        data.set_result(None)
+                    continue
+                if data is None:  # messages to encode here: merged ones, or finish()'s
+                    data, n = self._encode(n), len(n)
+                if data is None:
+                    continue
+                await self._send(data)  # waits while the browser's socket is full
+                self.windows += 1
+                self.messages += n

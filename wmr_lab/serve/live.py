@@ -1121,14 +1121,24 @@ class Lab:
 
     def _connect(self, lesson: Lesson, server: Any, client: Any) -> None:
         role = door.role_of(server, client.client_id)
-        if role is None:  # cannot happen behind the door; refuse to build anything for it
-            log.warning("client %s of %s came without the relay's key", client.client_id, lesson.id)
+        if role is None:
+            if client.client_id not in server._websock_server._live_connections:
+                log.debug(
+                    "client %s of %s left before its session opened", client.client_id, lesson.id
+                )
+            else:  # cannot happen behind the door; refuse to build anything for it
+                log.warning(
+                    "client %s of %s came without the relay's key", client.client_id, lesson.id
+                )
             return
         link = self.tabs.get(door.header_of(server, client.client_id, door.TAB_HEADER) or "")
         lane = getattr(link, "lane", None)
         direct = lane is not None and lane.attach(client._websock_connection)
         try:
-            session = Session(self, lesson, client, role=role, direct=direct)
+            # on the lane, the panel and scene go out in one window when built, not a window
+            # (and a wake of the relay's loop) per element
+            with client.atomic() if direct else contextlib.nullcontext():
+                session = Session(self, lesson, client, role=role, direct=direct)
             if door.header_of(server, client.client_id, door.FROM_HEADER) == "class":
                 session.own_run.adopt(session.cs.run)  # continue from where the class is
                 session.broke_away = True

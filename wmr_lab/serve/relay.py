@@ -317,7 +317,7 @@ async def _pump(
             return
 
     down = asyncio.create_task(down_to_up())
-    lane = asyncio.create_task(_lane_task(link.lane))
+    lane = asyncio.create_task(_lane_task(link.lane, websocket))
     up: asyncio.Task[None] | None = None
     try:
         while True:
@@ -330,7 +330,7 @@ async def _pump(
             up.cancel()
             with contextlib.suppress(BaseException):
                 await up
-            link.lane.detach()  # the old session's messages stop here
+            await link.lane.finish()  # the old session's last messages, then no more
             with contextlib.suppress(Exception):
                 await upstream.close()
             came_from, route = route, switch.result()
@@ -352,11 +352,16 @@ async def _pump(
             await websocket.close()
 
 
-async def _lane_task(lane: DirectLane) -> None:
+async def _lane_task(lane: DirectLane, websocket: WebSocket) -> None:
     try:
         await lane.run()
     except (WebSocketDisconnect, RuntimeError, OSError):  # the browser left mid-send
         lane.close()
+    except Exception:  # the tab would get no more frames: close it (viser's page reconnects)
+        log.exception("relay: a tab's direct lane failed")
+        lane.close()
+        with contextlib.suppress(Exception):
+            await websocket.close(code=1011, reason="the lab could not send this tab's frames")
 
 
 def same_origin_problem(headers: list[tuple[bytes, bytes]], allowed_hosts: set[str] | None) -> str:
