@@ -7,9 +7,10 @@ that websocket, and the relay's websocket to the browser. On two cores that path
 tabs from 30 frames/s (the classroom issue's scale target).
 
 The lane takes a tab's messages where viser queues them (the connection's ``queue_message``)
-and sends them from the relay's event loop as the same wire windows viser's
-``_message_producer`` makes (:func:`encode_window`: zstd-compressed msgpack plus aligned binary
-buffers), on the browser's websocket. What viser's buffer does for a single consumer, the lane
+and sends them on the browser's websocket, from the relay's event loop, as the same wire
+windows viser's ``_message_producer`` makes (:func:`encode_window`: zstd-compressed msgpack plus
+aligned binary buffers). The sim loop's frames are encoded on the relay's loop; a panel being
+built or a control's answer on the thread that made it (see :meth:`DirectLane.kick`). What viser's buffer does for a single consumer, the lane
 does too: a message replaces a pending one with the same redundancy key (a busy socket sends
 only the newest pose), a removal drops the pending updates of its entity, and no window is cut
 inside an ``atomic()`` block. Everything of that connection goes this way from the moment it is
@@ -18,9 +19,9 @@ The broadcast buffer (messages for every tab of a server) and what the browser s
 through viser and the relay as before.
 
 The hooks are viser 1.1's ``WebsockClientConnection.queue_message`` and ``atomic`` (instance
-attributes set on one connection) and its buffer's ``atomic_counter``; ``tests/test_lane.py``
-compares :func:`encode_window` with viser's own producer byte for byte and runs a tab through
-the relay both ways.
+attributes set on one connection; the lane counts its own atomic blocks) and the buffer's
+``message_from_id`` (empty when the lane attaches); ``tests/test_lane.py`` compares
+:func:`encode_window` with viser's own producer byte for byte and runs a tab through the relay.
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ class DirectLane:
 
     Made by the relay for each tab, on its event loop, with ``send`` (the browser websocket's
     ``send_bytes``); :meth:`attach` is called by the lab from any thread when a private session
-    for this tab opens, :meth:`detach` by the relay when the tab's upstream is switched."""
+    for this tab opens, :meth:`finish` by the relay when the tab's upstream is switched."""
 
     def __init__(self, loop: asyncio.AbstractEventLoop, send: Callable[[bytes], Awaitable[None]]):
         import zstandard
