@@ -129,10 +129,9 @@ class DirectLane:
         self._client_id: Any = None  # that connection's viser client id
         self._wake = asyncio.Event()
         self._inflight = False  # a window is encoded or on its way: new messages wait and merge
-        self._ready: list[tuple[Any, Any]] = []  # for the sender, in order (see run)
+        # for the sender, in order: encoded windows, batches to encode, finish()'s futures
+        self._ready: list[bytes | list[Any] | asyncio.Future[None]] = []
         self.closed = False
-        self.windows = 0  # windows sent (the tests read it)
-        self.messages = 0
 
     # --- the lab's side (any thread) ------------------------------------------------------
     def attach(self, connection: Any) -> bool:
@@ -230,7 +229,7 @@ class DirectLane:
             with self._lock:  # nothing to send after all; look again (more may have come)
                 self._inflight = False
         with self._lock:
-            self._ready.append((data, len(batch)))
+            self._ready.append(data)
         try:
             self._loop.call_soon_threadsafe(self._wake.set)
         except RuntimeError:  # the relay's loop has closed
@@ -261,8 +260,8 @@ class DirectLane:
             batch = self._take_locked()
             self._owner, self._atomic = None, 0
             if batch:
-                self._ready.append((None, batch))  # encoded by the sender, in turn
-            self._ready.append((done, 0))
+                self._ready.append(batch)  # encoded by the sender, in turn
+            self._ready.append(done)
         self._wake.set()
         with contextlib.suppress(asyncio.TimeoutError):
             await asyncio.wait_for(asyncio.shield(done), 2.0)
@@ -282,20 +281,17 @@ class DirectLane:
             while not self.closed:
                 with self._lock:
                     if self._ready:
-                        data, n = self._ready.pop(0)
+                        item = self._ready.pop(0)
                     elif self._pending and not self._atomic:  # merged while a window was sent
-                        data, n = None, self._take_locked()
+                        item = self._take_locked()
                     else:
                         self._inflight = False  # the next kick encodes and sends at once
                         break
-                if isinstance(data, asyncio.Future):  # finish() waits for what came before
-                    if not data.done():
-                        data.set_result(None)
+                if isinstance(item, asyncio.Future):  # finish() waits for what came before
+                    if not item.done():
+                        item.set_result(None)
                     continue
-                if data is None:  # messages to encode here: merged ones, or finish()'s
-                    data, n = self._encode(n), len(n)
+                data = item if isinstance(item, bytes) else self._encode(item)
                 if data is None:
                     continue
                 await self._send(data)  # waits while the browser's socket is full
-                self.windows += 1
-                self.messages += n
